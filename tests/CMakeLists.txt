@@ -1,0 +1,41 @@
+# One GoogleTest executable per libcore module: tests/<module>/*_test.cpp -> test_<module>, linked
+# against that module's archive (and what it depends on), so a module's tests build on their own.
+include(GoogleTest)
+function(gh_test module)
+  cmake_parse_arguments(T "TORCH" "" "" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(test_${module} ${srcs} ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/test_util.cpp)
+  target_include_directories(test_${module} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(test_${module} PRIVATE core_${module} GTest::gtest)
+  target_compile_definitions(test_${module} PRIVATE
+      GH_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GH_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  if(T_TORCH)
+    target_precompile_headers(test_${module} PRIVATE <torch/torch.h>)
+  endif()
+  gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+endfunction()
+
+gh_test(base)
+gh_test(templates)
+gh_test(teacher)
+gh_test(splat TORCH)
+gh_test(geom TORCH)
+gh_test(model TORCH)
+
+# Tool-level tests: run the built executables (bad paths, bad options, exit codes, small end to end).
+file(GLOB tool_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/*_test.cpp)
+if(tool_tests)
+  add_executable(test_tools ${tool_tests} ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/test_util.cpp)
+  target_include_directories(test_tools PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(test_tools PRIVATE core_base GTest::gtest)
+  target_compile_definitions(test_tools PRIVATE
+      GH_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GH_BINARY_DIR="${PROJECT_BINARY_DIR}"
+      GH_TOOLS_DIR="${PROJECT_BINARY_DIR}/tools")
+  add_dependencies(test_tools ${GH_TOOL_TARGETS})
+  gtest_discover_tests(test_tools DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900)
+endif()
