@@ -8,6 +8,17 @@ set(GH_MODULES "")
 function(gh_module name)
   cmake_parse_arguments(M "TORCH" "" "DEPS" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.cpp)
+  if(NOT srcs)
+    # A module with no sources yet: an interface target, so dependants still configure.
+    add_library(core_${name} INTERFACE)
+    target_include_directories(core_${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}
+                                                      ${CMAKE_CURRENT_BINARY_DIR}/generated)
+    target_link_libraries(core_${name} INTERFACE ${M_DEPS})
+    if(M_TORCH)
+      target_link_libraries(core_${name} INTERFACE ${TORCH_LIBRARIES})
+    endif()
+    return()
+  endif()
   add_library(core_${name} STATIC ${srcs})
   target_include_directories(core_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
                                                  ${CMAKE_CURRENT_BINARY_DIR}/generated)
@@ -22,7 +33,7 @@ endfunction()
 
 configure_file(base/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/base/version.h @ONLY)
 
-gh_module(base DEPS Eigen3::Eigen nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO
+gh_module(base DEPS Eigen3::Eigen nlohmann_json::nlohmann_json gh_oiio
           OpenMeshCore OpenMP::OpenMP_CXX)
 gh_module(templates DEPS core_base CGAL::CGAL)
 gh_module(teacher DEPS core_base core_templates)

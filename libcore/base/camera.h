@@ -1,7 +1,7 @@
 #pragma once
 // Cameras in the EG3D / PanoHead convention (../shared/notes/conventions.md):
-// world +y up, face toward +z; camera frame OpenCV (x right, y down, z forward); a label is 25 floats:
-// world_from_cam (4x4 row-major) then the 3x3 intrinsics normalised by the image size.
+// world +y up, face toward +z; camera frame OpenCV (x right, y down, z forward); a label is 25
+// floats: world_from_cam (4x4 row-major) then the 3x3 intrinsics normalised by the image size.
 // Pixel (row i, column j) has its centre at (j + 0.5, i + 0.5).
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -15,8 +15,8 @@ namespace gh {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kWorldUnitsPerMetre = 2.6827;  // EG3D world = FLAME metres x 2.6827
 constexpr double kWorldUnitsPerMm = kWorldUnitsPerMetre / 1000.0;
-constexpr double kDefaultFocalNorm = 4.2647;    // fx / W of the full-head cameras
-constexpr double kOrbitRadius = 2.7;            // EG3D / PanoHead camera distance
+constexpr double kDefaultFocalNorm = 4.2647;  // fx / W of the full-head cameras
+constexpr double kOrbitRadius = 2.7;          // EG3D / PanoHead camera distance
 
 using CameraLabel = std::array<float, 25>;
 
@@ -76,11 +76,11 @@ KrtCamera KrtFromCamera(const Camera& camera, int width, int height, const std::
 // The 360-degree pose sampler: yaw uniform over the full circle; pitch from a normal distribution
 // (mean, std, clamped to +-max) or uniform in [-max, max].
 struct PoseSamplerOptions {
-  double pitch_mean_deg = 0.0;  // degrees, mean camera pitch (positive looks from below)
-  double pitch_std_deg = 10.0;  // degrees, std of the normal pitch distribution
-  double pitch_max_deg = 30.0;  // degrees, |pitch| bound (clamp, or the uniform range)
-  bool pitch_uniform = false;   // uniform pitch in [-max, max] instead of the normal
-  double radius = kOrbitRadius; // world units, camera distance from the origin
+  double pitch_mean_deg = 0.0;            // degrees, mean camera pitch (positive looks from below)
+  double pitch_std_deg = 10.0;            // degrees, std of the normal pitch distribution
+  double pitch_max_deg = 30.0;            // degrees, |pitch| bound (clamp, or the uniform range)
+  bool pitch_uniform = false;             // uniform pitch in [-max, max] instead of the normal
+  double radius = kOrbitRadius;           // world units, camera distance from the origin
   double focal_norm = kDefaultFocalNorm;  // fx / W
 };
 struct Pose {

@@ -9,9 +9,9 @@ namespace gh {
 // Exit codes shared by every tool.
 enum ExitCode : int {
   kExitOk = 0,
-  kExitFailure = 1,     // an internal failure (a bug or an I/O error while writing)
-  kExitUsage = 2,       // bad command line or option value, or a stage not available
-  kExitBadInput = 3,    // input files missing, corrupt, or inconsistent
+  kExitFailure = 1,   // an internal failure (a bug or an I/O error while writing)
+  kExitUsage = 2,     // bad command line or option value, or a stage not available
+  kExitBadInput = 3,  // input files missing, corrupt, or inconsistent
 };
 
 class Error : public std::runtime_error {
@@ -44,7 +44,7 @@ class InputError : public Error {
 }  // namespace gh
 
 // Checks an option inside an Options::Check(); `field` is the option's name as the user types it.
-#define GH_CHECK_OPTION(cond, field, reason)             \
-  do {                                                   \
+#define GH_CHECK_OPTION(cond, field, reason)                 \
+  do {                                                       \
     if (!(cond)) throw ::gh::OptionError((field), (reason)); \
   } while (0)

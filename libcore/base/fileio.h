@@ -1,8 +1,9 @@
 #pragma once
-// Atomic file output and stage manifests (self-describing JSON files with a format name and version).
-#include <nlohmann/json.hpp>
+// Atomic file output and stage manifests (self-describing JSON files with a format name and
+// version).
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 
 namespace gh {
@@ -11,9 +12,10 @@ namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
 // Writes through `write_to(temp_path)` then renames the temporary file onto `path`, so a killed run
-// never leaves a half file under the final name. Creates the parent folder. On failure the temporary
-// file is removed and the error rethrown.
-void WriteAtomic(const fs::path& path, const std::function<void(const fs::path& temp_path)>& write_to);
+// never leaves a half file under the final name. Creates the parent folder. On failure the
+// temporary file is removed and the error rethrown.
+void WriteAtomic(const fs::path& path,
+                 const std::function<void(const fs::path& temp_path)>& write_to);
 void WriteTextAtomic(const fs::path& path, const std::string& text);
 std::string ReadText(const fs::path& path);  // throws InputError when missing or unreadable
 
@@ -24,11 +26,12 @@ Json ReadJson(const fs::path& path);  // throws InputError with the path and the
 // A manifest is a JSON object with "format" (string) and "version" (int) at its top.
 Json MakeManifest(const std::string& format, int version);
 // Reads a manifest and checks its format and that its version lies in [min_version, max_version].
-Json ReadManifest(const fs::path& path, const std::string& format, int min_version, int max_version);
+Json ReadManifest(const fs::path& path, const std::string& format, int min_version,
+                  int max_version);
 
 // Typed field access with errors that name the file and the key.
 template <typename T>
-T JsonGet(const Json& json, const std::string& key, const fs::path& source) ;
+T JsonGet(const Json& json, const std::string& key, const fs::path& source);
 
 void RequireFile(const fs::path& path, const std::string& what);  // InputError if not a file
 void RequireDir(const fs::path& path, const std::string& what);   // InputError if not a folder

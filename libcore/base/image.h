@@ -14,10 +14,14 @@ struct Image {
   std::vector<float> data;  // height * width * channels, interleaved
 
   Image() = default;
-  Image(int w, int h, int c, float fill = 0.0f) : width(w), height(h), channels(c),
-      data(static_cast<size_t>(w) * h * c, fill) {}
-  float& at(int row, int col, int ch) { return data[(static_cast<size_t>(row) * width + col) * channels + ch]; }
-  float at(int row, int col, int ch) const { return data[(static_cast<size_t>(row) * width + col) * channels + ch]; }
+  Image(int w, int h, int c, float fill = 0.0f)
+      : width(w), height(h), channels(c), data(static_cast<size_t>(w) * h * c, fill) {}
+  float& at(int row, int col, int ch) {
+    return data[(static_cast<size_t>(row) * width + col) * channels + ch];
+  }
+  float at(int row, int col, int ch) const {
+    return data[(static_cast<size_t>(row) * width + col) * channels + ch];
+  }
   bool empty() const { return data.empty(); }
 };
 
@@ -28,7 +32,8 @@ struct LabelImage {
   std::vector<uint8_t> data;  // height * width
 
   LabelImage() = default;
-  LabelImage(int w, int h, uint8_t fill = 0) : width(w), height(h), data(static_cast<size_t>(w) * h, fill) {}
+  LabelImage(int w, int h, uint8_t fill = 0)
+      : width(w), height(h), data(static_cast<size_t>(w) * h, fill) {}
   uint8_t& at(int row, int col) { return data[static_cast<size_t>(row) * width + col]; }
   uint8_t at(int row, int col) const { return data[static_cast<size_t>(row) * width + col]; }
 };

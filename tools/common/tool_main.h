@@ -5,7 +5,6 @@
 //
 // Flags are named after the options' JSON fields: field `num_views` is flag `--num-views`.
 #include <CLI/CLI.hpp>
-
 #include <cstdio>
 #include <functional>
 #include <memory>

@@ -1,0 +1,165 @@
+#include "base/image.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "base/error.h"
+#include "base/fileio.h"
+
+namespace gh {
+
+namespace OIIO_ns = OIIO;
+
+Image ReadImage(const std::string& path) {
+  RequireFile(path, "image");
+  auto in = OIIO_ns::ImageInput::open(path);
+  if (!in) throw InputError(path, "cannot read image (" + OIIO_ns::geterror() + ")");
+  const OIIO_ns::ImageSpec& spec = in->spec();
+  Image image(spec.width, spec.height, spec.nchannels);
+  if (image.width <= 0 || image.height <= 0 || image.channels <= 0) {
+    throw InputError(path, "image has no pixels");
+  }
+  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO_ns::TypeDesc::FLOAT, image.data.data())) {
+    throw InputError(path, "corrupt image (" + in->geterror() + ")");
+  }
+  in->close();
+  for (float v : image.data) {
+    if (!std::isfinite(v)) throw InputError(path, "image contains NaN or infinite values");
+  }
+  return image;
+}
+
+LabelImage ReadLabelImage(const std::string& path) {
+  RequireFile(path, "label image");
+  auto in = OIIO_ns::ImageInput::open(path);
+  if (!in) throw InputError(path, "cannot read image (" + OIIO_ns::geterror() + ")");
+  const OIIO_ns::ImageSpec& spec = in->spec();
+  if (spec.nchannels != 1) {
+    throw InputError(path, "expected a single-channel label image, got " +
+                               std::to_string(spec.nchannels) + " channels");
+  }
+  if (spec.format != OIIO_ns::TypeDesc::UINT8) {
+    throw InputError(path,
+                     "expected an 8-bit label image, got " + std::string(spec.format.c_str()));
+  }
+  LabelImage image(spec.width, spec.height);
+  if (!in->read_image(0, 0, 0, 1, OIIO_ns::TypeDesc::UINT8, image.data.data())) {
+    throw InputError(path, "corrupt image (" + in->geterror() + ")");
+  }
+  in->close();
+  return image;
+}
+
+namespace {
+bool IsExr(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  return ext == ".exr";
+}
+}  // namespace
+
+void WriteImage(const std::string& path, const Image& image) {
+  if (image.empty() || image.data.size() != size_t(image.width) * image.height * image.channels) {
+    throw Error("WriteImage: empty or inconsistent image for " + path);
+  }
+  const bool exr = IsExr(path);
+  WriteAtomic(path, [&](const fs::path& temp) {
+    auto out = OIIO_ns::ImageOutput::create(temp.string());
+    if (!out)
+      throw Error("cannot create image writer for " + path + " (" + OIIO_ns::geterror() + ")");
+    OIIO_ns::ImageSpec spec(image.width, image.height, image.channels,
+                            exr ? OIIO_ns::TypeDesc::FLOAT : OIIO_ns::TypeDesc::UINT8);
+    if (!out->open(temp.string(), spec))
+      throw Error("cannot write " + path + ": " + out->geterror());
+    bool ok;
+    if (exr) {
+      ok = out->write_image(OIIO_ns::TypeDesc::FLOAT, image.data.data());
+    } else {
+      std::vector<uint8_t> bytes(image.data.size());
+      for (size_t i = 0; i < bytes.size(); ++i) {
+        const float v = std::isfinite(image.data[i]) ? std::clamp(image.data[i], 0.0f, 1.0f) : 0.0f;
+        bytes[i] = static_cast<uint8_t>(std::lround(v * 255.0f));
+      }
+      ok = out->write_image(OIIO_ns::TypeDesc::UINT8, bytes.data());
+    }
+    if (!ok || !out->close()) throw Error("cannot write " + path + ": " + out->geterror());
+  });
+}
+
+void WriteLabelImage(const std::string& path, const LabelImage& image) {
+  if (image.data.empty() || image.data.size() != size_t(image.width) * image.height) {
+    throw Error("WriteLabelImage: empty or inconsistent image for " + path);
+  }
+  WriteAtomic(path, [&](const fs::path& temp) {
+    auto out = OIIO_ns::ImageOutput::create(temp.string());
+    if (!out) throw Error("cannot create image writer for " + path);
+    OIIO_ns::ImageSpec spec(image.width, image.height, 1, OIIO_ns::TypeDesc::UINT8);
+    if (!out->open(temp.string(), spec) ||
+        !out->write_image(OIIO_ns::TypeDesc::UINT8, image.data.data()) || !out->close()) {
+      throw Error("cannot write " + path + ": " + out->geterror());
+    }
+  });
+}
+
+Image MakeGrid(const std::vector<Image>& cells, int cols, int pad, float pad_value) {
+  if (cells.empty()) throw Error("MakeGrid: no cells");
+  const int w = cells[0].width, h = cells[0].height, c = cells[0].channels;
+  for (const auto& cell : cells) {
+    if (cell.width != w || cell.height != h || cell.channels != c) {
+      throw Error("MakeGrid: cells differ in size or channels");
+    }
+  }
+  cols = std::max(1, std::min<int>(cols, cells.size()));
+  const int rows = (static_cast<int>(cells.size()) + cols - 1) / cols;
+  Image grid(cols * w + (cols + 1) * pad, rows * h + (rows + 1) * pad, c, pad_value);
+  for (size_t i = 0; i < cells.size(); ++i) {
+    const int gr = static_cast<int>(i) / cols, gc = static_cast<int>(i) % cols;
+    const int y0 = pad + gr * (h + pad), x0 = pad + gc * (w + pad);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        for (int k = 0; k < c; ++k) grid.at(y0 + y, x0 + x, k) = cells[i].at(y, x, k);
+  }
+  return grid;
+}
+
+Image ResizeBilinear(const Image& image, int width, int height) {
+  Image out(width, height, image.channels);
+  for (int y = 0; y < height; ++y) {
+    const double sy = std::clamp((y + 0.5) * image.height / height - 0.5, 0.0, image.height - 1.0);
+    const int y0 = static_cast<int>(sy), y1 = std::min(y0 + 1, image.height - 1);
+    const double fy = sy - y0;
+    for (int x = 0; x < width; ++x) {
+      const double sx = std::clamp((x + 0.5) * image.width / width - 0.5, 0.0, image.width - 1.0);
+      const int x0 = static_cast<int>(sx), x1 = std::min(x0 + 1, image.width - 1);
+      const double fx = sx - x0;
+      for (int k = 0; k < image.channels; ++k) {
+        const double a = image.at(y0, x0, k) * (1 - fx) + image.at(y0, x1, k) * fx;
+        const double b = image.at(y1, x0, k) * (1 - fx) + image.at(y1, x1, k) * fx;
+        out.at(y, x, k) = static_cast<float>(a * (1 - fy) + b * fy);
+      }
+    }
+  }
+  return out;
+}
+
+Image ColorizeSegmentation(const LabelImage& seg) {
+  static const float kColors[3][3] = {
+      {1.0f, 1.0f, 1.0f}, {0.55f, 0.65f, 0.85f}, {0.95f, 0.55f, 0.15f}};
+  Image out(seg.width, seg.height, 3);
+  for (int y = 0; y < seg.height; ++y)
+    for (int x = 0; x < seg.width; ++x) {
+      const int label = std::min<int>(seg.at(y, x), 2);
+      for (int k = 0; k < 3; ++k) out.at(y, x, k) = kColors[label][k];
+    }
+  return out;
+}
+
+Image LabelToImage(const LabelImage& labels, float scale) {
+  Image out(labels.width, labels.height, 1);
+  for (size_t i = 0; i < labels.data.size(); ++i) out.data[i] = labels.data[i] / scale;
+  return out;
+}
+
+}  // namespace gh

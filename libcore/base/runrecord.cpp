@@ -1,0 +1,50 @@
+#include "base/runrecord.h"
+
+#include <unistd.h>
+
+#include <ctime>
+
+#include "base/version.h"
+
+namespace gh {
+
+namespace {
+std::vector<std::string>& CommandLineStorage() {
+  static std::vector<std::string> args;
+  return args;
+}
+}  // namespace
+
+void SetCommandLine(int argc, char** argv) {
+  auto& args = CommandLineStorage();
+  args.assign(argv, argv + argc);
+}
+
+const std::vector<std::string>& CommandLine() { return CommandLineStorage(); }
+
+const char* Version() { return GH_VERSION; }
+
+std::string NowUtcIso8601() {
+  std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+void WriteRunRecord(const fs::path& dir, const std::string& tool, const Json& options) {
+  Json record = MakeManifest("3dgh.run", 1);
+  record["tool"] = tool;
+  record["version"] = 1;
+  record["software_version"] = GH_VERSION;
+  record["command_line"] = CommandLine();
+  record["options"] = options;
+  record["started_utc"] = NowUtcIso8601();
+  char host[256] = {0};
+  gethostname(host, sizeof(host) - 1);
+  record["host"] = host;
+  WriteJsonAtomic(dir / (tool + ".run.json"), record);
+}
+
+}  // namespace gh
