@@ -33,6 +33,14 @@ inline double EdgeFn(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double 
   return (b.x() - a.x()) * (y - a.y()) - (b.y() - a.y()) * (x - a.x());
 }
 
+// The edge function evaluated with the endpoints in a canonical (lexicographic) order and negated
+// when reversed, so that two triangles sharing an edge get exactly opposite values at every pixel
+// whatever the rounding (FMA contraction included): no pixel along a shared edge is lost.
+inline double SharedEdgeFn(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double x, double y) {
+  const bool ordered = a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
+  return ordered ? EdgeFn(a, b, x, y) : -EdgeFn(b, a, x, y);
+}
+
 }  // namespace
 
 Eigen::MatrixX3d ProjectToScreen(const Eigen::MatrixX3d& vertices_in_world, const Camera& camera,
@@ -132,9 +140,9 @@ RasterBuffers RasterizeScreen(const Eigen::MatrixX3d& vertices_in_screen,
         const double y = row + 0.5;
         for (int col = s.col0; col <= s.col1; ++col) {
           const double x = col + 0.5;
-          const double e12 = EdgeFn(s.p[1], s.p[2], x, y);
-          const double e20 = EdgeFn(s.p[2], s.p[0], x, y);
-          const double e01 = EdgeFn(s.p[0], s.p[1], x, y);
+          const double e12 = SharedEdgeFn(s.p[1], s.p[2], x, y);
+          const double e20 = SharedEdgeFn(s.p[2], s.p[0], x, y);
+          const double e01 = SharedEdgeFn(s.p[0], s.p[1], x, y);
           if (e12 < 0.0 || e20 < 0.0 || e01 < 0.0) continue;
           if ((e12 == 0.0 && !own12) || (e20 == 0.0 && !own20) || (e01 == 0.0 && !own01)) continue;
           // Screen-space weights, then perspective correction: attributes are linear in 1/z.
