@@ -1,46 +1,56 @@
-# libcore: one shared library made of module archives. Each module is a static, position-independent
-# library so that a module's tests build without the modules above it, and libcore.so (what the tools
-# link) carries every module whole.
+# libcore: one shared library (libcore3dgh.so, what the tools link) made of modules. Each module's
+# sources compile once into an object library; a static archive of those objects lets a module's
+# tests build without the modules above it, and the shared library takes all the objects.
 #
 # gh_module(NAME [TORCH] DEPS ...): sources are libcore/NAME/*.cpp, headers libcore/NAME/*.h,
 # included as "NAME/header.h".
-set(GH_MODULES "")
+set(GH_MODULE_OBJECTS "")
+set(GH_MODULE_DEPS "")
 function(gh_module name)
   cmake_parse_arguments(M "TORCH" "" "DEPS" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.cpp)
+  set(includes ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
+  set(deps ${M_DEPS})
+  if(M_TORCH)
+    list(APPEND deps ${TORCH_LIBRARIES})
+  endif()
   if(NOT srcs)
     # A module with no sources yet: an interface target, so dependants still configure.
     add_library(core_${name} INTERFACE)
-    target_include_directories(core_${name} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}
-                                                      ${CMAKE_CURRENT_BINARY_DIR}/generated)
-    target_link_libraries(core_${name} INTERFACE ${M_DEPS})
-    if(M_TORCH)
-      target_link_libraries(core_${name} INTERFACE ${TORCH_LIBRARIES})
-    endif()
+    target_include_directories(core_${name} INTERFACE ${includes})
+    target_link_libraries(core_${name} INTERFACE ${deps})
     return()
   endif()
-  add_library(core_${name} STATIC ${srcs})
-  target_include_directories(core_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
-                                                 ${CMAKE_CURRENT_BINARY_DIR}/generated)
-  target_link_libraries(core_${name} PUBLIC ${M_DEPS})
+  add_library(core_${name}_obj OBJECT ${srcs})
+  target_include_directories(core_${name}_obj PUBLIC ${includes})
+  target_link_libraries(core_${name}_obj PUBLIC ${deps})
   if(M_TORCH)
-    target_link_libraries(core_${name} PUBLIC ${TORCH_LIBRARIES})
     # Torch headers are the slowest part of the build: one precompiled header per torch module.
-    target_precompile_headers(core_${name} PRIVATE <torch/torch.h>)
+    target_precompile_headers(core_${name}_obj PRIVATE <torch/torch.h>)
   endif()
-  set(GH_MODULES ${GH_MODULES} core_${name} PARENT_SCOPE)
+  add_library(core_${name} STATIC $<TARGET_OBJECTS:core_${name}_obj>)
+  target_include_directories(core_${name} PUBLIC ${includes})
+  target_link_libraries(core_${name} PUBLIC ${deps})
+  set(GH_MODULE_OBJECTS ${GH_MODULE_OBJECTS} $<TARGET_OBJECTS:core_${name}_obj> PARENT_SCOPE)
+  set(GH_MODULE_DEPS ${GH_MODULE_DEPS} ${deps} PARENT_SCOPE)
 endfunction()
 
 configure_file(base/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/base/version.h @ONLY)
 
-gh_module(base DEPS Eigen3::Eigen nlohmann_json::nlohmann_json gh_oiio
-          OpenMeshCore OpenMP::OpenMP_CXX)
+set(GH_EXTERNAL_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json gh_oiio OpenMeshCore
+                     OpenMP::OpenMP_CXX)
+gh_module(base DEPS ${GH_EXTERNAL_DEPS})
 gh_module(templates DEPS core_base CGAL::CGAL)
 gh_module(teacher DEPS core_base core_templates)
 gh_module(splat TORCH DEPS core_base)
 gh_module(geom TORCH DEPS core_base core_templates)
 gh_module(model TORCH DEPS core_base core_templates core_splat core_geom core_teacher)
 
-add_library(core SHARED ${CMAKE_CURRENT_SOURCE_DIR}/base/libcore_anchor.cpp)
-target_link_libraries(core PUBLIC "$<LINK_LIBRARY:WHOLE_ARCHIVE,${GH_MODULES}>")
+# The shared library links the external dependencies only (module archives are inside it).
+list(FILTER GH_MODULE_DEPS EXCLUDE REGEX "^core_")
+list(REMOVE_DUPLICATES GH_MODULE_DEPS)
+add_library(core SHARED ${CMAKE_CURRENT_SOURCE_DIR}/base/libcore_anchor.cpp ${GH_MODULE_OBJECTS})
+target_include_directories(core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
+                                       ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(core PUBLIC ${GH_MODULE_DEPS} CGAL::CGAL ${TORCH_LIBRARIES})
 set_target_properties(core PROPERTIES OUTPUT_NAME 3dghcore)
