@@ -40,6 +40,9 @@ configure_file(base/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/base/vers
 set(GH_EXTERNAL_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json gh_oiio OpenMeshCore
                      OpenMP::OpenMP_CXX)
 gh_module(base DEPS ${GH_EXTERNAL_DEPS})
+# numpy's RandomState is reproduced bit for bit only without fused multiply-adds.
+set_source_files_properties(base/rng.cpp TARGET_DIRECTORY core_base_obj PROPERTIES
+                            COMPILE_OPTIONS -ffp-contract=off)
 gh_module(templates DEPS core_base CGAL::CGAL)
 gh_module(teacher DEPS core_base core_templates)
 gh_module(splat TORCH DEPS core_base)

@@ -2,6 +2,7 @@
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <OpenMesh/Core/System/omstream.hh>
 #include <algorithm>
 #include <cstdio>
 #include <map>
@@ -20,6 +21,16 @@ struct OmTraits : public OpenMesh::DefaultTraits {
 };
 using OmMesh = OpenMesh::TriMesh_ArrayKernelT<OmTraits>;
 
+// OpenMesh chats on stdout ("[OBJWriter] : write file"); keep its errors, drop the chatter.
+void QuietOpenMesh() {
+  static const bool once = [] {
+    omout().disable();
+    omlog().disable();
+    return true;
+  }();
+  (void)once;
+}
+
 std::string Lower(std::string s) {
   std::transform(s.begin(), s.end(), s.begin(), ::tolower);
   return s;
@@ -28,6 +39,7 @@ std::string Lower(std::string s) {
 
 TriMesh ReadMesh(const std::string& path) {
   RequireFile(path, "mesh");
+  QuietOpenMesh();
   const std::string ext = Lower(fs::path(path).extension().string());
   if (ext != ".obj" && ext != ".ply") throw InputError(path, "mesh must be .obj or .ply");
   OmMesh om;
@@ -89,6 +101,7 @@ TriMesh ReadMesh(const std::string& path) {
 
 void WriteMesh(const std::string& path, const TriMesh& mesh) {
   const std::string ext = Lower(fs::path(path).extension().string());
+  QuietOpenMesh();
   if (ext != ".obj" && ext != ".ply") throw Error("WriteMesh: " + path + " must be .obj or .ply");
   OmMesh om;
   std::vector<OmMesh::VertexHandle> vhs(mesh.NumVertices());

@@ -1,6 +1,7 @@
 #pragma once
 // Triangle meshes with optional per-corner UVs, read and written through OpenMesh (OBJ, PLY).
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <string>
 #include <vector>
