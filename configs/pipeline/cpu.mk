@@ -1,0 +1,12 @@
+# Pipeline sizes of the `cpu` profile: the best this 2-core machine reaches in a few hours.
+TEMPLATE_TEXTURE_RES := 256
+CAPTURE_SUBJECTS := 64
+CAPTURE_CAMERAS := 24
+CAPTURE_RES := 192
+FIT_ITERATIONS := 500
+PCA_COMPONENTS := 32
+TEACHER_SUBJECTS := 2000
+TEACHER_VIEWS := 8
+TEACHER_RES := 128
+TEACHER_SHARDS := 8
+TRAIN_PROFILE := cpu

@@ -1,0 +1,12 @@
+# Pipeline sizes of the `quick` profile: the whole pipeline in about 20 minutes on 2 cores.
+TEMPLATE_TEXTURE_RES := 256
+CAPTURE_SUBJECTS := 12
+CAPTURE_CAMERAS := 16
+CAPTURE_RES := 128
+FIT_ITERATIONS := 300
+PCA_COMPONENTS := 32
+TEACHER_SUBJECTS := 256
+TEACHER_VIEWS := 8
+TEACHER_RES := 64
+TEACHER_SHARDS := 2
+TRAIN_PROFILE := quick
