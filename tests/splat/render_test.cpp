@@ -1,0 +1,433 @@
+// Tests of the CPU splatting kernels: finite differences for every input (in double), the fast
+// renderer against the dense reference renderer, culling, thresholds, batching, threads, errors.
+#include "splat/render.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <functional>
+#include <random>
+
+#include "base/error.h"
+#include "splat/reference_renderer.h"
+
+namespace gh {
+namespace {
+
+using test::ReferenceRender;
+
+struct Scene {
+  torch::Tensor means, quats, scales, opacities, features, world_from_cam, k_norm, background;
+  RasterSettings settings;
+
+  std::vector<torch::Tensor*> Inputs() {
+    return {&means, &quats, &scales, &opacities, &features, &world_from_cam, &k_norm, &background};
+  }
+  Scene To(torch::ScalarType dtype) const {
+    Scene s = *this;
+    for (torch::Tensor* t : s.Inputs()) *t = t->to(dtype).detach();
+    return s;
+  }
+};
+
+// world_from_cam of a camera `distance` away from the origin, looking at it, rotated by a random
+// unit quaternion (OpenCV axes: column 2 of the rotation is the viewing direction).
+torch::Tensor LookAtOrigin(std::mt19937& rng, double distance) {
+  std::normal_distribution<double> normal;
+  double q[4];
+  double norm = 0;
+  for (double& v : q) {
+    v = normal(rng);
+    norm += v * v;
+  }
+  norm = std::sqrt(norm);
+  for (double& v : q) v /= norm;
+  const torch::Tensor rot = test::RotationsFromQuats(
+      torch::tensor({q[0], q[1], q[2], q[3]}, torch::kFloat64).view({1, 4}))[0];
+  torch::Tensor m = torch::eye(4, torch::kFloat64);
+  m.index_put_({torch::indexing::Slice(0, 3), torch::indexing::Slice(0, 3)}, rot);
+  m.index_put_({torch::indexing::Slice(0, 3), 3}, -distance * rot.select(1, 2));
+  return m;
+}
+
+torch::Tensor Intrinsics(double focal_norm, double cx_norm, double cy_norm, double aspect) {
+  return torch::tensor({focal_norm, 0.0, cx_norm, 0.0, focal_norm * aspect, cy_norm, 0.0, 0.0, 1.0},
+                       torch::kFloat64)
+      .view({3, 3});
+}
+
+// Random Gaussians around the origin, seen by cameras 2.7 units away; sizes of 0.5-4 px.
+Scene RandomScene(uint32_t seed, int batch, int count, int channels, int width, int height) {
+  torch::manual_seed(seed);
+  std::mt19937 rng(seed);
+  const auto f64 = torch::kFloat64;
+  Scene s;
+  s.settings.width = width;
+  s.settings.height = height;
+  s.means = (torch::rand({batch, count, 3}, f64) - 0.5) * 0.6;
+  s.quats = torch::randn({batch, count, 4}, f64);
+  s.scales = 0.004 + 0.03 * torch::rand({batch, count, 3}, f64);
+  s.opacities = 0.15 + 0.8 * torch::rand({batch, count}, f64);
+  s.features = torch::rand({batch, count, channels}, f64);
+  std::vector<torch::Tensor> cams, ks;
+  for (int b = 0; b < batch; ++b) {
+    cams.push_back(LookAtOrigin(rng, 2.7));
+    // Focal so the scene fills most of the image; a slightly off-centre principal point.
+    ks.push_back(Intrinsics(4.2647 * 0.5, 0.5 + 0.03 * b, 0.47, double(width) / height));
+  }
+  s.world_from_cam = torch::stack(cams);
+  s.k_norm = torch::stack(ks);
+  s.background = torch::rand({batch, channels}, f64);
+  return s;
+}
+
+RenderOutput Render(const Scene& s) {
+  return RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
+                         s.k_norm, s.background, s.settings);
+}
+
+// A scalar loss touching every output with fixed random weights.
+struct Loss {
+  torch::Tensor wf, wa, wd;
+  explicit Loss(const Scene& s, uint32_t seed) {
+    torch::manual_seed(seed);
+    const int64_t b = s.means.size(0), c = s.features.size(2);
+    const auto opts = s.means.options();
+    wf = torch::randn({b, s.settings.height, s.settings.width, c}, opts);
+    wa = torch::randn({b, s.settings.height, s.settings.width}, opts);
+    wd = torch::randn({b, s.settings.height, s.settings.width}, opts) * 0.3;
+  }
+  torch::Tensor operator()(const torch::Tensor& f, const torch::Tensor& a,
+                           const torch::Tensor& d) const {
+    return (f * wf.to(f.dtype())).sum() + (a * wa.to(a.dtype())).sum() +
+           (d * wd.to(d.dtype())).sum();
+  }
+};
+
+double MaxAbs(const torch::Tensor& t) { return t.abs().max().item<double>(); }
+
+const char* kNames[] = {"means",    "quats",          "scales", "opacities",
+                        "features", "world_from_cam", "k_norm", "background"};
+const int kDifferentiable[] = {0, 1, 2, 3, 4, 7};
+
+// Analytic gradients of the loss for the inputs in kDifferentiable.
+std::vector<torch::Tensor> FastGradients(Scene s, const Loss& loss) {
+  // Fresh leaves: the scene's tensors are shared with the caller's copy.
+  for (int i : kDifferentiable) *s.Inputs()[i] = s.Inputs()[i]->detach().requires_grad_(true);
+  const RenderOutput out = Render(s);
+  loss(out.features, out.alpha, out.depth).backward();
+  std::vector<torch::Tensor> grads;
+  for (int i : kDifferentiable) grads.push_back(s.Inputs()[i]->grad().clone());
+  return grads;
+}
+
+std::vector<torch::Tensor> ReferenceGradients(Scene s, const Loss& loss) {
+  for (int i : kDifferentiable) *s.Inputs()[i] = s.Inputs()[i]->detach().requires_grad_(true);
+  const test::ReferenceOutput out =
+      ReferenceRender(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
+                      s.k_norm, s.background, s.settings);
+  loss(out.features, out.alpha, out.depth).backward();
+  std::vector<torch::Tensor> grads;
+  for (int i : kDifferentiable) grads.push_back(s.Inputs()[i]->grad().clone());
+  return grads;
+}
+
+TEST(SplatRender, GradientsMatchFiniteDifferencesForEveryInput) {
+  // Double precision end to end, so a central difference with h = 1e-6 is accurate to ~1e-8 and
+  // threshold crossings inside +-h are improbable. Every entry of every input is checked.
+  Scene scene = RandomScene(7, 2, 14, 3, 29, 22);
+  const Loss loss(scene, 99);
+  const std::vector<torch::Tensor> analytic = FastGradients(scene, loss);
+  const double h = 1e-6;
+  for (size_t k = 0; k < std::size(kDifferentiable); ++k) {
+    const int input = kDifferentiable[k];
+    torch::Tensor& x = *scene.Inputs()[input];
+    torch::Tensor flat = x.view({-1});
+    const torch::Tensor g = analytic[k].reshape({-1});
+    std::vector<double> fds(flat.numel());
+    for (int64_t j = 0; j < flat.numel(); ++j) {
+      const double x0 = flat[j].item<double>();
+      flat[j] = x0 + h;
+      RenderOutput plus = Render(scene);
+      const double lp = loss(plus.features, plus.alpha, plus.depth).item<double>();
+      flat[j] = x0 - h;
+      RenderOutput minus = Render(scene);
+      const double lm = loss(minus.features, minus.alpha, minus.depth).item<double>();
+      flat[j] = x0;
+      fds[j] = (lp - lm) / (2 * h);
+    }
+    const double max_grad = MaxAbs(g);
+    double max_error = 0;
+    int checked_nonzero = 0;
+    for (int64_t j = 0; j < flat.numel(); ++j) {
+      const double an = g[j].item<double>();
+      // Relative error, with an absolute floor far above the rounding noise of the difference.
+      max_error = std::max(max_error, std::abs(fds[j] - an) / (1e-5 * max_grad + std::abs(fds[j])));
+      checked_nonzero += std::abs(an) > 1e-6 * max_grad;
+    }
+    EXPECT_LT(max_error, 1e-4) << kNames[input];
+    // The check means something only when the gradients are not all zero.
+    EXPECT_GT(max_grad, 1e-3) << kNames[input];
+    EXPECT_GT(checked_nonzero, flat.numel() / 2) << kNames[input];
+  }
+}
+
+TEST(SplatRender, FastMatchesReferenceInDouble) {
+  for (uint32_t seed : {1u, 2u, 3u}) {
+    const Scene scene = RandomScene(seed, 2, 60, 4, 37, 27);
+    const RenderOutput fast = Render(scene);
+    const test::ReferenceOutput ref =
+        ReferenceRender(scene.means, scene.quats, scene.scales, scene.opacities, scene.features,
+                        scene.world_from_cam, scene.k_norm, scene.background, scene.settings);
+    EXPECT_LT(MaxAbs(fast.features - ref.features), 1e-10) << seed;
+    EXPECT_LT(MaxAbs(fast.alpha - ref.alpha), 1e-10) << seed;
+    EXPECT_LT(MaxAbs(fast.depth - ref.depth), 1e-9) << seed;
+    EXPECT_GT(ref.alpha.max().item<double>(), 0.9);  // the scene covers something
+
+    const Loss loss(scene, seed + 100);
+    const auto g_fast = FastGradients(scene, loss);
+    const auto g_ref = ReferenceGradients(scene, loss);
+    for (size_t k = 0; k < g_fast.size(); ++k) {
+      const double scale = MaxAbs(g_ref[k]);
+      EXPECT_GT(scale, 1e-3) << kNames[kDifferentiable[k]];
+      EXPECT_LT(MaxAbs(g_fast[k] - g_ref[k]), 1e-8 * (1 + scale)) << kNames[kDifferentiable[k]];
+    }
+  }
+}
+
+TEST(SplatRender, FloatKernelMatchesDoubleReference) {
+  const Scene scene64 = RandomScene(11, 2, 200, 3, 64, 48);
+  const Scene scene32 = scene64.To(torch::kFloat32);
+  const RenderOutput fast = Render(scene32);
+  ASSERT_EQ(fast.features.scalar_type(), torch::kFloat32);
+  const test::ReferenceOutput ref = ReferenceRender(
+      scene64.means, scene64.quats, scene64.scales, scene64.opacities, scene64.features,
+      scene64.world_from_cam, scene64.k_norm, scene64.background, scene64.settings);
+  // Float rounding can flip a 1/255 threshold: a pixel may then differ by ~alpha T / 255, rarely.
+  const torch::Tensor diff = (fast.features.to(torch::kFloat64) - ref.features).abs();
+  EXPECT_LT(diff.mean().item<double>(), 1e-5);
+  EXPECT_LT(diff.max().item<double>(), 1e-2);
+  EXPECT_LT((fast.alpha.to(torch::kFloat64) - ref.alpha).abs().mean().item<double>(), 1e-5);
+
+  const Loss loss(scene64, 5);
+  const auto g32 = FastGradients(scene32, loss);
+  const auto g64 = ReferenceGradients(scene64, loss);
+  for (size_t k = 0; k < g32.size(); ++k) {
+    const torch::Tensor d = (g32[k].to(torch::kFloat64) - g64[k]);
+    const double rel = d.norm().item<double>() / g64[k].norm().item<double>();
+    EXPECT_LT(rel, 1e-3) << kNames[kDifferentiable[k]];
+  }
+}
+
+TEST(SplatRender, BehindCameraOrOutsideImageContributesNothing) {
+  Scene scene = RandomScene(21, 1, 30, 3, 32, 32);
+  const RenderOutput before = Render(scene);
+  // Extra Gaussians: one behind the camera, one beside the image, one in front of the near plane,
+  // one beyond the far plane; large and opaque so that any leak would show.
+  const torch::Tensor wfc = scene.world_from_cam[0];
+  const torch::Tensor centre = wfc.index({torch::indexing::Slice(0, 3), 3});
+  const torch::Tensor forward = wfc.index({torch::indexing::Slice(0, 3), 2});
+  const torch::Tensor right = wfc.index({torch::indexing::Slice(0, 3), 0});
+  const torch::Tensor extra_means = torch::stack({centre - 0.5 * forward,                // behind
+                                                  centre + 2.7 * forward + 3.0 * right,  // beside
+                                                  centre + 0.005 * forward,    // before near
+                                                  centre + 200.0 * forward});  // beyond far
+  Scene more = scene;
+  more.means = torch::cat({scene.means, extra_means.unsqueeze(0)}, 1);
+  more.quats = torch::cat(
+      {scene.quats, torch::tensor({1.0, 0.0, 0.0, 0.0}, torch::kFloat64).expand({1, 4, 4})}, 1);
+  more.scales = torch::cat({scene.scales, torch::full({1, 4, 3}, 0.05, torch::kFloat64)}, 1);
+  more.opacities = torch::cat({scene.opacities, torch::full({1, 4}, 0.9, torch::kFloat64)}, 1);
+  more.features = torch::cat({scene.features, torch::full({1, 4, 3}, 5.0, torch::kFloat64)}, 1);
+  const RenderOutput after = Render(more);
+  EXPECT_EQ(MaxAbs(after.features - before.features), 0.0);
+  EXPECT_EQ(MaxAbs(after.alpha - before.alpha), 0.0);
+  EXPECT_EQ(MaxAbs(after.depth - before.depth), 0.0);
+  const Loss loss(more, 3);
+  const auto grads = FastGradients(more, loss);
+  for (size_t k = 0; k < grads.size() - 1; ++k) {  // the last input, background, is per image
+    const torch::Tensor extra = grads[k].slice(1, 30);
+    EXPECT_EQ(MaxAbs(extra), 0.0) << kNames[kDifferentiable[k]];
+    EXPECT_GT(MaxAbs(grads[k].slice(1, 0, 30)), 0.0) << kNames[kDifferentiable[k]];
+  }
+  // The same Gaussian just inside the image does show: the test scene can see it.
+  Scene inside = scene;
+  inside.means = (centre + 2.7 * forward).view({1, 1, 3});
+  inside.quats = torch::tensor({1.0, 0.0, 0.0, 0.0}, torch::kFloat64).view({1, 1, 4});
+  inside.scales = torch::full({1, 1, 3}, 0.05, torch::kFloat64);
+  inside.opacities = torch::full({1, 1}, 0.9, torch::kFloat64);
+  inside.features = torch::full({1, 1, 3}, 5.0, torch::kFloat64);
+  EXPECT_GT(Render(inside).alpha.max().item<double>(), 0.5);
+}
+
+// One camera on the -z side looking along +z, pixel-sized Gaussians on the axis.
+Scene AxisScene(int count, double opacity, int size) {
+  Scene s;
+  s.settings.width = s.settings.height = size;
+  const auto f64 = torch::kFloat64;
+  s.world_from_cam = torch::eye(4, f64).unsqueeze(0);
+  // The principal point on the centre of pixel (size/2, size/2): there sigma = 0, alpha = opacity.
+  const double c = (size / 2 + 0.5) / size;
+  s.k_norm = Intrinsics(2.0, c, c, 1.0).unsqueeze(0);
+  s.means = torch::zeros({1, count, 3}, f64);
+  for (int i = 0; i < count; ++i) s.means[0][i][2] = 2.0 + 0.1 * i;
+  s.quats = torch::tensor({1.0, 0.0, 0.0, 0.0}, f64).expand({1, count, 4}).clone();
+  s.scales = torch::full({1, count, 3}, 0.05, f64);
+  s.opacities = torch::full({1, count}, opacity, f64);
+  s.features = torch::rand({1, count, 2}, f64);
+  s.background = torch::tensor({0.25, 0.75}, f64).view({1, 2});
+  return s;
+}
+
+TEST(SplatRender, AlphaAndDepthAtTheThresholds) {
+  const int size = 16, centre = size / 2;
+  {
+    // Stacked Gaussians of opacity 0.5 (at the centre pixel nearly 0.5): compositing stops before
+    // T falls to 1e-4, after 13 of them.
+    Scene s = AxisScene(20, 0.5, size);
+    const RenderOutput out = Render(s);
+    const test::ReferenceOutput ref =
+        ReferenceRender(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
+                        s.k_norm, s.background, s.settings);
+    const double alpha = out.alpha[0][centre][centre].item<double>();
+    EXPECT_NEAR(alpha, ref.alpha[0][centre][centre].item<double>(), 1e-12);
+    // Recompute by hand: the same alpha for all, T_k = (1-a)^k, stop when it would reach 1e-4.
+    Scene one = AxisScene(1, 0.5, size);
+    const double a = Render(one).alpha[0][centre][centre].item<double>();
+    int used = 0;
+    double t = 1, depth = 0;
+    while (t * (1 - a) > kSplatMinTransmittance && used < 20) {
+      depth += a * t * (2.0 + 0.1 * used);
+      t *= 1 - a;
+      ++used;
+    }
+    EXPECT_EQ(used, 13);
+    EXPECT_NEAR(alpha, 1 - t, 1e-12);
+    EXPECT_GT(1 - alpha, kSplatMinTransmittance);
+    EXPECT_NEAR(out.depth[0][centre][centre].item<double>(), depth / (1 - t), 1e-12);
+    // Depth is an expectation over the visible Gaussians: between the first and the 13th.
+    EXPECT_GT(out.depth[0][centre][centre].item<double>(), 2.0);
+    EXPECT_LT(out.depth[0][centre][centre].item<double>(), 2.0 + 0.1 * 12);
+  }
+  {
+    // Opacity 0.999: alpha clamps at 0.99 and the opacity gets no gradient from that pixel.
+    Scene s = AxisScene(1, 0.999, size);
+    s.scales = torch::full({1, 1, 3}, 0.2, torch::kFloat64);  // flat top over the centre pixels
+    s.opacities.requires_grad_(true);
+    const RenderOutput out = Render(s);
+    EXPECT_DOUBLE_EQ(out.alpha[0][centre][centre].item<double>(), kSplatMaxAlpha);
+    out.alpha[0][centre][centre].backward();
+    EXPECT_EQ(s.opacities.grad()[0][0].item<double>(), 0.0);
+  }
+  {
+    // Opacity below 1/255: culled, nothing drawn, the background shows, depth is 0.
+    Scene s = AxisScene(3, 0.99 / 255.0, size);
+    const RenderOutput out = Render(s);
+    EXPECT_EQ(MaxAbs(out.alpha), 0.0);
+    EXPECT_EQ(MaxAbs(out.depth), 0.0);
+    EXPECT_EQ(MaxAbs(out.features - s.background.view({1, 1, 1, 2})), 0.0);
+  }
+  {
+    // Far from its centre a Gaussian falls below alpha 1/255 and stops contributing exactly there.
+    Scene s = AxisScene(1, 0.8, size);
+    const RenderOutput out = Render(s);
+    const torch::Tensor a = out.alpha[0];
+    const torch::Tensor drawn = a > 0;
+    EXPECT_GE(a.masked_select(drawn).min().item<double>(), kSplatMinAlpha * (1 - 1e-12));
+    EXPECT_GT((a == 0).sum().item<int64_t>(), 0);
+    // Depth is the Gaussian's depth wherever it is drawn, 0 elsewhere.
+    EXPECT_LT(MaxAbs(out.depth.masked_select(drawn.unsqueeze(0)) - 2.0), 1e-12);
+    EXPECT_EQ(MaxAbs(out.depth.masked_select(~drawn.unsqueeze(0))), 0.0);
+  }
+}
+
+TEST(SplatRender, BatchedEqualsOneByOne) {
+  Scene scene = RandomScene(31, 3, 50, 5, 24, 40);
+  const Loss loss(scene, 8);
+  const RenderOutput batched = Render(scene);
+  const auto g_batched = FastGradients(scene, loss);
+  for (int64_t b = 0; b < 3; ++b) {
+    Scene one = scene;
+    for (torch::Tensor* t : one.Inputs()) *t = t->slice(0, b, b + 1).contiguous();
+    const RenderOutput single = Render(one);
+    EXPECT_EQ(MaxAbs(single.features - batched.features.slice(0, b, b + 1)), 0.0);
+    EXPECT_EQ(MaxAbs(single.alpha - batched.alpha.slice(0, b, b + 1)), 0.0);
+    EXPECT_EQ(MaxAbs(single.depth - batched.depth.slice(0, b, b + 1)), 0.0);
+    Loss one_loss = loss;
+    one_loss.wf = loss.wf.slice(0, b, b + 1);
+    one_loss.wa = loss.wa.slice(0, b, b + 1);
+    one_loss.wd = loss.wd.slice(0, b, b + 1);
+    const auto g_one = FastGradients(one, one_loss);
+    for (size_t k = 0; k < g_one.size(); ++k) {
+      EXPECT_LT(MaxAbs(g_one[k] - g_batched[k].slice(0, b, b + 1)), 1e-12)
+          << kNames[kDifferentiable[k]];
+    }
+  }
+}
+
+TEST(SplatRender, ThreadCountDoesNotChangeTheResult) {
+  const Scene scene = RandomScene(41, 2, 300, 3, 64, 64).To(torch::kFloat32);
+  const Loss loss(scene, 1);
+  const int saved = at::get_num_threads();
+  at::set_num_threads(1);
+  const RenderOutput one = Render(scene);
+  const auto g_one = FastGradients(scene, loss);
+  at::set_num_threads(2);
+  const RenderOutput two = Render(scene);
+  const auto g_two = FastGradients(scene, loss);
+  at::set_num_threads(saved);
+  // The forward pass is deterministic per tile; the backward sums thread buffers in another order.
+  EXPECT_EQ(MaxAbs(one.features - two.features), 0.0);
+  EXPECT_EQ(MaxAbs(one.alpha - two.alpha), 0.0);
+  for (size_t k = 0; k < g_one.size(); ++k) {
+    EXPECT_LT(MaxAbs(g_one[k] - g_two[k]), 1e-4 * (1 + MaxAbs(g_one[k])));
+  }
+}
+
+TEST(SplatRender, RejectsBadInputsWithClearErrors) {
+  Scene s = RandomScene(51, 1, 5, 3, 16, 16).To(torch::kFloat32);
+  auto expect_error = [&](const Scene& bad, const std::string& needle) {
+    try {
+      Render(bad);
+      ADD_FAILURE() << "no error for " << needle;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  Scene wrong_shape = s;
+  wrong_shape.scales = s.scales.slice(2, 0, 2);
+  expect_error(wrong_shape, "'scales' has shape");
+  Scene wrong_dtype = s;
+  wrong_dtype.opacities = s.opacities.to(torch::kFloat64);
+  expect_error(wrong_dtype, "'opacities' has dtype");
+  Scene wrong_bg = s;
+  wrong_bg.background = torch::zeros({1, 4});
+  expect_error(wrong_bg, "'background' has shape");
+  // A tensor off the CPU (a CUDA one where CUDA exists; the meta device stands in for it here).
+  Scene off_cpu = s;
+  off_cpu.features =
+      torch::cuda::is_available()
+          ? s.features.cuda()
+          : torch::empty(s.features.sizes(), s.features.options().device(torch::kMeta));
+  expect_error(off_cpu, "runs on the CPU only");
+  Scene bad_settings = s;
+  bad_settings.settings.width = 0;
+  EXPECT_THROW(Render(bad_settings), OptionError);
+}
+
+TEST(SplatRender, NonContiguousInputsAndManyChannels) {
+  // Inputs that are views (transposed storage) and 7 feature channels give the same result.
+  const Scene scene = RandomScene(61, 2, 40, 7, 20, 20);
+  Scene strided = scene;
+  strided.means = scene.means.transpose(1, 2).contiguous().transpose(1, 2);
+  strided.features = scene.features.transpose(1, 2).contiguous().transpose(1, 2);
+  ASSERT_FALSE(strided.means.is_contiguous());
+  const RenderOutput a = Render(scene), b = Render(strided);
+  EXPECT_EQ(MaxAbs(a.features - b.features), 0.0);
+  EXPECT_EQ(a.features.size(3), 7);
+  EXPECT_GT(MaxAbs(a.features), 0.0);
+}
+
+}  // namespace
+}  // namespace gh
