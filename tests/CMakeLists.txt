@@ -25,6 +25,7 @@ gh_test(teacher)
 gh_test(splat TORCH)
 gh_test(geom TORCH)
 gh_test(model TORCH)
+gh_test(eval TORCH)
 
 # Tool-level tests: run the built executables (bad paths, bad options, exit codes, small end to end).
 file(GLOB tool_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/*_test.cpp)

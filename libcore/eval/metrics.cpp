@@ -1,0 +1,173 @@
+#include "eval/metrics.h"
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <limits>
+
+#include "base/error.h"
+
+namespace gh {
+
+void FeatureStats::Add(const float* feature) {
+  if (count_ == 0 && sum_.size() == 0) {
+    sum_ = Eigen::VectorXd::Zero(dim_);
+    sum_outer_ = Eigen::MatrixXd::Zero(dim_, dim_);
+  }
+  Eigen::VectorXd x(dim_);
+  for (int i = 0; i < dim_; ++i) {
+    if (!std::isfinite(feature[i])) throw Error("FeatureStats: feature value is not finite");
+    x(i) = feature[i];
+  }
+  sum_ += x;
+  sum_outer_.selfadjointView<Eigen::Lower>().rankUpdate(x);
+  ++count_;
+}
+
+void FeatureStats::Add(const std::vector<float>& features, int count) {
+  if (static_cast<int64_t>(features.size()) != static_cast<int64_t>(count) * dim_) {
+    throw Error("FeatureStats: expected " + std::to_string(count) + " x " + std::to_string(dim_) +
+                " values, got " + std::to_string(features.size()));
+  }
+  for (int i = 0; i < count; ++i) Add(features.data() + static_cast<size_t>(i) * dim_);
+}
+
+Eigen::VectorXd FeatureStats::Mean() const {
+  if (count_ == 0) throw Error("FeatureStats: no samples");
+  return sum_ / count_;
+}
+
+Eigen::MatrixXd FeatureStats::Covariance() const {
+  if (count_ < 2) throw Error("FeatureStats: a covariance needs at least 2 samples");
+  const Eigen::VectorXd mu = Mean();
+  Eigen::MatrixXd outer = sum_outer_.selfadjointView<Eigen::Lower>();
+  return (outer - count_ * mu * mu.transpose()) / (count_ - 1);
+}
+
+namespace {
+// Symmetric PSD square root by eigen decomposition (negative round-off eigenvalues clamped to 0).
+Eigen::MatrixXd SqrtPsd(const Eigen::MatrixXd& m) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (m + m.transpose()));
+  const Eigen::VectorXd ev = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+  return es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
+}
+}  // namespace
+
+double FrechetDistance(const Eigen::VectorXd& mu1, const Eigen::MatrixXd& sigma1,
+                       const Eigen::VectorXd& mu2, const Eigen::MatrixXd& sigma2) {
+  const int d = static_cast<int>(mu1.size());
+  if (mu2.size() != d || sigma1.rows() != d || sigma1.cols() != d || sigma2.rows() != d ||
+      sigma2.cols() != d) {
+    throw Error("FrechetDistance: mean and covariance dimensions differ");
+  }
+  const Eigen::MatrixXd root1 = SqrtPsd(sigma1);
+  const Eigen::MatrixXd inner = root1 * sigma2 * root1;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (inner + inner.transpose()),
+                                                    Eigen::EigenvaluesOnly);
+  const double trace_covmean = es.eigenvalues().cwiseMax(0.0).cwiseSqrt().sum();
+  return (mu1 - mu2).squaredNorm() + sigma1.trace() + sigma2.trace() - 2.0 * trace_covmean;
+}
+
+double FrechetDistance(const FeatureStats& a, const FeatureStats& b) {
+  return FrechetDistance(a.Mean(), a.Covariance(), b.Mean(), b.Covariance());
+}
+
+namespace {
+void RequireSameShape(const Image& a, const Image& b, const char* what) {
+  if (a.width != b.width || a.height != b.height || a.channels != b.channels || a.empty()) {
+    throw Error(std::string(what) + ": images differ in size or channels (" +
+                std::to_string(a.width) + "x" + std::to_string(a.height) + "x" +
+                std::to_string(a.channels) + " vs " + std::to_string(b.width) + "x" +
+                std::to_string(b.height) + "x" + std::to_string(b.channels) + ")");
+  }
+}
+void RequireSameShape(const LabelImage& a, const LabelImage& b, const char* what) {
+  if (a.width != b.width || a.height != b.height || a.data.empty()) {
+    throw Error(std::string(what) + ": label images differ in size");
+  }
+}
+}  // namespace
+
+double Psnr(const Image& a, const Image& b) {
+  RequireSameShape(a, b, "Psnr");
+  double se = 0.0;
+  for (size_t i = 0; i < a.data.size(); ++i) {
+    const double d = static_cast<double>(a.data[i]) - b.data[i];
+    se += d * d;
+  }
+  const double mse = se / a.data.size();
+  if (mse == 0.0) return std::numeric_limits<double>::infinity();
+  return 10.0 * std::log10(1.0 / mse);
+}
+
+double Ssim(const Image& a, const Image& b) {
+  RequireSameShape(a, b, "Ssim");
+  constexpr int kRadius = 5;
+  constexpr double kSigma = 1.5, kC1 = 0.01 * 0.01, kC2 = 0.03 * 0.03;
+  if (a.width < 2 * kRadius + 1 || a.height < 2 * kRadius + 1) {
+    throw Error("Ssim: images must be at least 11 x 11 pixels");
+  }
+  double w[2 * kRadius + 1], wsum = 0;
+  for (int i = -kRadius; i <= kRadius; ++i)
+    wsum += w[i + kRadius] = std::exp(-0.5 * i * i / (kSigma * kSigma));
+  for (double& x : w) x /= wsum;
+  const int W = a.width, H = a.height, C = a.channels;
+  // Separable Gaussian filtering of x, y, x^2, y^2, xy; valid region only (as
+  // skimage/pytorch-msssim).
+  const int ow = W - 2 * kRadius, oh = H - 2 * kRadius;
+  double total = 0.0;
+  std::vector<double> tmp(5 * static_cast<size_t>(H) * ow);
+  for (int c = 0; c < C; ++c) {
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < ow; ++x) {
+        double s[5] = {0, 0, 0, 0, 0};
+        for (int k = 0; k <= 2 * kRadius; ++k) {
+          const double p = a.at(y, x + k, c), q = b.at(y, x + k, c);
+          s[0] += w[k] * p;
+          s[1] += w[k] * q;
+          s[2] += w[k] * p * p;
+          s[3] += w[k] * q * q;
+          s[4] += w[k] * p * q;
+        }
+        for (int m = 0; m < 5; ++m) tmp[(static_cast<size_t>(m) * H + y) * ow + x] = s[m];
+      }
+    double channel_sum = 0.0;
+    for (int y = 0; y < oh; ++y)
+      for (int x = 0; x < ow; ++x) {
+        double s[5] = {0, 0, 0, 0, 0};
+        for (int k = 0; k <= 2 * kRadius; ++k)
+          for (int m = 0; m < 5; ++m)
+            s[m] += w[k] * tmp[(static_cast<size_t>(m) * H + y + k) * ow + x];
+        const double mu_a = s[0], mu_b = s[1];
+        const double var_a = s[2] - mu_a * mu_a, var_b = s[3] - mu_b * mu_b,
+                     cov = s[4] - mu_a * mu_b;
+        channel_sum += ((2 * mu_a * mu_b + kC1) * (2 * cov + kC2)) /
+                       ((mu_a * mu_a + mu_b * mu_b + kC1) * (var_a + var_b + kC2));
+      }
+    total += channel_sum / (static_cast<double>(ow) * oh);
+  }
+  return total / C;
+}
+
+double MaskIou(const LabelImage& a, const LabelImage& b) {
+  RequireSameShape(a, b, "MaskIou");
+  size_t inter = 0, uni = 0;
+  for (size_t i = 0; i < a.data.size(); ++i) {
+    const bool p = a.data[i] > 127, q = b.data[i] > 127;
+    inter += p && q;
+    uni += p || q;
+  }
+  return uni == 0 ? 1.0 : static_cast<double>(inter) / uni;
+}
+
+double LabelIou(const LabelImage& a, const LabelImage& b, int label) {
+  RequireSameShape(a, b, "LabelIou");
+  size_t inter = 0, uni = 0;
+  for (size_t i = 0; i < a.data.size(); ++i) {
+    const bool p = a.data[i] == label, q = b.data[i] == label;
+    inter += p && q;
+    uni += p || q;
+  }
+  return uni == 0 ? std::numeric_limits<double>::quiet_NaN() : static_cast<double>(inter) / uni;
+}
+
+}  // namespace gh

@@ -1,0 +1,48 @@
+#pragma once
+// Image metrics (PSNR, SSIM, mask IoU, segmentation IoU) and the Frechet distance between feature
+// distributions, as the field computes them (pytorch-fid / StyleGAN's metric code).
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "base/image.h"
+
+namespace gh {
+
+// Running mean and covariance of feature vectors (double precision, unbiased covariance as
+// numpy.cov with rowvar=False).
+class FeatureStats {
+ public:
+  explicit FeatureStats(int dim = 0) : dim_(dim) {}
+  void Add(const float* feature);                           // one vector of `dim` values
+  void Add(const std::vector<float>& features, int count);  // count x dim, row-major
+  int Count() const { return count_; }
+  int Dim() const { return dim_; }
+  Eigen::VectorXd Mean() const;
+  Eigen::MatrixXd Covariance() const;
+
+ private:
+  int dim_;
+  int count_ = 0;
+  Eigen::VectorXd sum_;
+  Eigen::MatrixXd sum_outer_;
+};
+
+// ||mu1 - mu2||^2 + tr(S1 + S2 - 2 (S1 S2)^(1/2)). The trace of the matrix square root is taken as
+// tr((S1^(1/2) S2 S1^(1/2))^(1/2)), which has the same eigenvalues as (S1 S2)^(1/2) but is
+// symmetric, so it is computed by eigen decomposition without complex round-off.
+double FrechetDistance(const Eigen::VectorXd& mu1, const Eigen::MatrixXd& sigma1,
+                       const Eigen::VectorXd& mu2, const Eigen::MatrixXd& sigma2);
+double FrechetDistance(const FeatureStats& a, const FeatureStats& b);
+
+// Peak signal-to-noise ratio in dB for images in [0, 1] (infinite for identical images).
+double Psnr(const Image& a, const Image& b);
+// Structural similarity (Wang et al. 2004): Gaussian window sigma 1.5 (11 taps), K1 0.01, K2 0.03,
+// data range 1, computed per channel on the valid region and averaged.
+double Ssim(const Image& a, const Image& b);
+// Intersection over union of two binary masks (pixel > 127 for 8-bit masks). 1 when both empty.
+double MaskIou(const LabelImage& a, const LabelImage& b);
+// IoU of one label between two label images (NaN when the label is in neither).
+double LabelIou(const LabelImage& a, const LabelImage& b, int label);
+
+}  // namespace gh
