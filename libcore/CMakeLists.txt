@@ -25,8 +25,7 @@ function(gh_module name)
   target_include_directories(core_${name}_obj PUBLIC ${includes})
   target_link_libraries(core_${name}_obj PUBLIC ${deps})
   if(M_TORCH)
-    # Torch headers are the slowest part of the build: one precompiled header per torch module.
-    target_precompile_headers(core_${name}_obj PRIVATE <torch/torch.h>)
+    target_precompile_headers(core_${name}_obj REUSE_FROM gh_torch_pch)
   endif()
   add_library(core_${name} STATIC $<TARGET_OBJECTS:core_${name}_obj>)
   target_include_directories(core_${name} PUBLIC ${includes})
@@ -35,10 +34,17 @@ function(gh_module name)
   set(GH_MODULE_DEPS ${GH_MODULE_DEPS} ${deps} PARENT_SCOPE)
 endfunction()
 
-configure_file(base/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/base/version.h @ONLY)
-
 set(GH_EXTERNAL_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json gh_oiio OpenMeshCore
                      OpenMP::OpenMP_CXX)
+# Torch headers are the slowest part of the build: one precompiled header shared by every torch
+# target (same flags everywhere, so GCC accepts it).
+add_library(gh_torch_pch OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/pch/torch_pch.cpp)
+target_link_libraries(gh_torch_pch PUBLIC ${GH_EXTERNAL_DEPS} ${TORCH_LIBRARIES})
+target_precompile_headers(gh_torch_pch PRIVATE <torch/torch.h>)
+target_compile_options(gh_torch_pch PUBLIC -Winvalid-pch)
+
+configure_file(base/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/base/version.h @ONLY)
+
 gh_module(base DEPS ${GH_EXTERNAL_DEPS})
 # numpy's RandomState is reproduced bit for bit only without fused multiply-adds.
 set_source_files_properties(base/rng.cpp TARGET_DIRECTORY core_base_obj PROPERTIES

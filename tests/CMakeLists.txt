@@ -14,7 +14,10 @@ function(gh_test module)
   target_compile_definitions(test_${module} PRIVATE
       GH_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GH_BINARY_DIR="${PROJECT_BINARY_DIR}")
   if(T_TORCH)
-    target_precompile_headers(test_${module} PRIVATE <torch/torch.h>)
+    target_precompile_headers(test_${module} REUSE_FROM gh_torch_pch)
+    # The shared PCH is compiled as PIC (library code); GCC refuses it under -fPIE.
+    set_target_properties(test_${module} PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+    target_compile_options(test_${module} PRIVATE -fPIC)
   endif()
   gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
 endfunction()
