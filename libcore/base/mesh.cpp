@@ -147,6 +147,16 @@ void WriteMesh(const std::string& path, const TriMesh& mesh) {
       }
     }
   }
+  if (has_uv) {
+    // Border halfedges belong to no face, but the OBJ writer emits their texcoords too: give each
+    // the UV of its to-vertex in the adjacent face, or it writes uninitialised values (garbage
+    // `vt` lines, different bytes on every run).
+    for (auto heh : om.halfedges()) {
+      if (om.is_boundary(heh)) {
+        om.set_texcoord2D(heh, om.texcoord2D(om.prev_halfedge_handle(om.opposite_halfedge_handle(heh))));
+      }
+    }
+  }
   if (vertex_uv) {
     for (int i = 0; i < mesh.NumVertices(); ++i)
       if (uv_of_vertex[i] >= 0) {
