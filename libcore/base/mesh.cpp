@@ -153,7 +153,8 @@ void WriteMesh(const std::string& path, const TriMesh& mesh) {
     // `vt` lines, different bytes on every run).
     for (auto heh : om.halfedges()) {
       if (om.is_boundary(heh)) {
-        om.set_texcoord2D(heh, om.texcoord2D(om.prev_halfedge_handle(om.opposite_halfedge_handle(heh))));
+        const auto inside = om.prev_halfedge_handle(om.opposite_halfedge_handle(heh));
+        om.set_texcoord2D(heh, om.texcoord2D(inside));
       }
     }
   }
