@@ -322,6 +322,18 @@ TEST(RunTemplates, WritesMeshesManifestPreviewAndRunRecord) {
   EXPECT_EQ(preview.height, 3 * 64 + 4 * 4);
   EXPECT_TRUE(fs::exists(out / "make-dataset-templates.run.json"));
   EXPECT_THROW(ReadManifest(out / "face.obj", "3dgh.templates", 1, 1), InputError);
+
+  // Deterministic: a second run writes the same bytes.
+  TemplatesOptions again = options;
+  again.out = (dir / "again").string();
+  again.preview = false;
+  SetQuiet(true);
+  RunTemplates(again);
+  SetQuiet(false);
+  for (const char* file : {"face.obj", "hair.obj", "manifest.json"}) {
+    EXPECT_EQ(ReadText(out / file), ReadText(fs::path(again.out) / file)) << file;
+  }
+  EXPECT_FALSE(fs::exists(fs::path(again.out) / "preview.png"));
 }
 
 }  // namespace
