@@ -55,6 +55,7 @@ gh_module(splat TORCH DEPS core_base)
 gh_module(geom TORCH DEPS core_base core_templates)
 gh_module(model TORCH DEPS core_base core_templates core_splat core_geom core_teacher)
 gh_module(eval TORCH DEPS core_base)
+gh_module(app TORCH DEPS core_model core_eval core_teacher core_splat)
 
 # The shared library links the external dependencies only (module archives are inside it).
 list(FILTER GH_MODULE_DEPS EXCLUDE REGEX "^core_")

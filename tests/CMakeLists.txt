@@ -29,6 +29,7 @@ gh_test(splat TORCH)
 gh_test(geom TORCH)
 gh_test(model TORCH)
 gh_test(eval TORCH)
+gh_test(app TORCH)
 
 # Tool-level tests: run the built executables (bad paths, bad options, exit codes, small end to end).
 file(GLOB tool_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/*_test.cpp)

@@ -1,0 +1,555 @@
+#include "app/stages.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "app/head_renderer.h"
+#include "base/error.h"
+#include "base/fileio.h"
+#include "base/log.h"
+#include "base/rng.h"
+#include "base/runrecord.h"
+#include "eval/features.h"
+#include "eval/metrics.h"
+#include "model/train.h"
+#include "teacher/dataset.h"
+#include "teacher/teacher.h"
+
+namespace gh {
+
+namespace {
+
+constexpr const char* kMetricNames[] = {"fid", "fid_swap", "fidelity", "id"};
+
+std::vector<std::string> SplitList(const std::string& text) {
+  std::vector<std::string> items;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    item.erase(0, item.find_first_not_of(" "));
+    item.erase(item.find_last_not_of(" ") + 1);
+    if (!item.empty()) items.push_back(item);
+  }
+  return items;
+}
+
+std::string SeedDirName(uint32_t seed) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "seed%04u", seed);
+  return buf;
+}
+
+std::string YawName(double yaw) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "yaw%+04d", static_cast<int>(std::lround(yaw)));
+  return buf;
+}
+
+void CheckCommon(const std::string& network, double trunc, int res, int threads,
+                 const std::string& device) {
+  GH_CHECK_OPTION(!network.empty(), "network", "is required (a snapshot .pt or a run folder)");
+  GH_CHECK_OPTION(trunc >= 0.0 && trunc <= 2.0, "trunc", "must lie in [0, 2]");
+  GH_CHECK_OPTION(res >= 16 && res <= 4096, "res", "must lie in [16, 4096] pixels");
+  GH_CHECK_OPTION(threads >= 0, "threads", "must be >= 0 (0 = all cores)");
+  GH_CHECK_OPTION(device == "cpu" || device.rfind("cuda", 0) == 0, "device", "must be cpu or cuda");
+}
+
+// Writes every output of one view under `dir/prefix_*`.
+void WriteView(const fs::path& dir, const std::string& prefix, const HeadView& v, bool normals) {
+  WriteImage((dir / (prefix + "_rgb.png")).string(), v.rgb);
+  WriteImage((dir / (prefix + "_alpha.png")).string(), v.alpha);
+  WriteImage((dir / (prefix + "_seg.png")).string(), ColorizeSegmentation(v.seg));
+  WriteLabelImage((dir / (prefix + "_labels.png")).string(), v.seg);
+  WriteImage((dir / (prefix + "_depth.exr")).string(), v.depth);
+  WriteImage((dir / (prefix + "_depth.png")).string(), DepthToImage(v.depth));
+  if (normals) WriteImage((dir / (prefix + "_normals.png")).string(), v.hair_normals);
+}
+
+void WriteExports(const fs::path& dir, HeadRenderer& renderer, const model::GeneratorOutput& out,
+                  int index, bool ply, bool mesh) {
+  if (ply) {
+    for (const char* part : {"all", "hair", "face"}) {
+      WriteGaussianPly((dir / (std::string("gaussians_") + part + ".ply")).string(),
+                       renderer.ExportGaussians(out, index, part));
+    }
+  }
+  if (mesh) {
+    WriteMesh((dir / "hair_mesh.obj").string(), renderer.HairMesh(out, index));
+    WriteMesh((dir / "face_mesh.obj").string(), renderer.FaceMesh());
+  }
+}
+
+// A turntable becomes an MP4 when ffmpeg is installed; the frames stay either way.
+void MaybeEncodeVideo(const fs::path& frames_dir, const fs::path& video) {
+  if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0) {
+    LogInfo("ffmpeg not installed: turntable kept as frames in %s", frames_dir.c_str());
+    return;
+  }
+  const std::string cmd = "ffmpeg -loglevel error -y -framerate 24 -i '" +
+                          (frames_dir / "frame_%04d.png").string() +
+                          "' -c:v libx264 -pix_fmt yuv420p '" + video.string() + "'";
+  if (std::system(cmd.c_str()) != 0) LogWarn("ffmpeg failed; frames are in %s", frames_dir.c_str());
+}
+
+// --- Evaluation
+// -----------------------------------------------------------------------------------
+
+struct RealSet {
+  std::vector<Image> images;
+  std::vector<Camera> cameras;
+};
+
+// The reals of the distribution metrics: a subset of the data set's images, or teacher renders.
+RealSet LoadReals(const RenderOptions& o) {
+  RealSet reals;
+  if (!o.data.empty()) {
+    const Dataset data = ReadDataset(o.data);
+    std::vector<size_t> order(data.entries.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::mt19937_64 rng(123);
+    std::shuffle(order.begin(), order.end(), rng);
+    const size_t n = std::min<size_t>(order.size(), o.num_samples);
+    Progress progress("reals from " + o.data, static_cast<long>(n));
+    for (size_t k = 0; k < n; ++k) {
+      const DatasetEntry& e = data.entries[order[k]];
+      Image img = ReadImage(data.ImagePath(e));
+      if (img.channels != 3) throw InputError(data.ImagePath(e), "expected an RGB image");
+      if (img.width != o.metric_res) img = ResizeBilinear(img, o.metric_res, o.metric_res);
+      reals.images.push_back(std::move(img));
+      reals.cameras.push_back(FromLabel(e.label));
+      progress.Step();
+    }
+    progress.Finish();
+    return reals;
+  }
+  PoseSamplerOptions poses;
+  std::mt19937_64 rng(321);
+  Progress progress("reals from the procedural teacher", o.num_samples);
+  for (int i = 0; i < o.num_samples; ++i) {
+    const Pose pose = SamplePose(poses, rng);
+    const Camera cam = OrbitCamera(pose.yaw_deg, pose.pitch_deg);
+    ProceduralTeacher teacher(LatentFromSeed(2000000u + i));
+    reals.images.push_back(teacher.Render(cam, o.metric_res, o.metric_res).rgb);
+    reals.cameras.push_back(cam);
+    progress.Step();
+  }
+  progress.Finish();
+  return reals;
+}
+
+torch::Tensor LabelsOf(const std::vector<Camera>& cams) {
+  torch::Tensor t = torch::empty({static_cast<int64_t>(cams.size()), 25});
+  for (size_t i = 0; i < cams.size(); ++i) {
+    const CameraLabel l = ToLabel(cams[i]);
+    for (int k = 0; k < 25; ++k) t[i][k] = l[k];
+  }
+  return t;
+}
+
+// Generated images for the distribution metrics: new seeds, cameras drawn from the reals (as EG3D
+// does), no truncation; with `swap` w_hair and w_face come from different seeds.
+std::vector<Image> GenerateFakes(HeadRenderer& renderer, const std::vector<Camera>& cameras,
+                                 int resolution, bool swap, const std::string& label) {
+  const int n = static_cast<int>(cameras.size());
+  const int batch = 8;
+  std::vector<Image> fakes;
+  Progress progress(label, n);
+  for (int start = 0; start < n; start += batch) {
+    const int count = std::min(batch, n - start);
+    std::vector<uint32_t> seeds(count);
+    for (int i = 0; i < count; ++i) seeds[i] = 3000000u + start + i;
+    std::vector<Camera> cams(cameras.begin() + start, cameras.begin() + start + count);
+    torch::NoGradGuard no_grad;
+    torch::Tensor z = model::LatentsFromSeeds(seeds);
+    auto [w_hair, w_face] = renderer.generator()->Map(z, LabelsOf(cams), 1.0);
+    if (swap) {
+      // Hair of another seed: the neighbour in the batch, or a seed outside it for a batch of one.
+      w_hair = count > 1 ? torch::roll(w_hair, 1, 0)
+                         : renderer.MapSeeds({4000000u + static_cast<uint32_t>(start)}, 1.0).first;
+    }
+    auto out = renderer.Synthesize(w_hair, w_face, 1.0);
+    auto images = renderer.RenderRgb(out, cams, resolution);
+    fakes.insert(fakes.end(), images.begin(), images.end());
+    progress.Step(count);
+  }
+  progress.Finish();
+  return fakes;
+}
+
+FeatureStats StatsOf(FeatureExtractor& fx, const std::vector<Image>& images,
+                     const std::vector<int>& subset) {
+  FeatureStats stats(fx.Dim());
+  const size_t batch = 16;
+  for (size_t s = 0; s < subset.size(); s += batch) {
+    std::vector<Image> chunk;
+    for (size_t i = s; i < std::min(subset.size(), s + batch); ++i)
+      chunk.push_back(images[subset[i]]);
+    stats.Add(fx.Extract(chunk), static_cast<int>(chunk.size()));
+  }
+  return stats;
+}
+
+void AppendMetric(const fs::path& run_dir, const std::string& name, const Json& line) {
+  const fs::path path = run_dir / ("metric-" + name + ".jsonl");
+  std::ofstream out(path, std::ios::app);
+  if (!out) throw Error("cannot append to " + path.string());
+  out << line.dump() << "\n";
+  LogInfo("%s", line.dump().c_str());
+}
+
+void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
+  const fs::path run_dir = fs::path(renderer.snapshot()).parent_path();
+  const auto names = SplitList(o.metrics);
+  auto wants = [&](const char* n) {
+    return std::find(names.begin(), names.end(), n) != names.end();
+  };
+  Json base = Json::object();
+  base["snapshot"] = fs::path(renderer.snapshot()).filename().string();
+  base["timestamp"] = NowUtcIso8601();
+  if (wants("fid") || wants("fid_swap")) {
+    LogHeading("Distribution metrics");
+    std::unique_ptr<FeatureExtractor> fx = o.feature_net.empty()
+                                               ? MakeBuiltinExtractor()
+                                               : MakeTorchScriptExtractor(o.feature_net, o.device);
+    if (o.feature_net.empty()) {
+      LogInfo(
+          "no --feature-net: using the built-in feature space; the metric is named fd_builtin, "
+          "not FID (give the Inception TorchScript file for FID)");
+    }
+    Timer timer;
+    const RealSet reals = LoadReals(o);
+    std::vector<int> all, front, back;
+    for (size_t i = 0; i < reals.cameras.size(); ++i) {
+      double yaw;
+      YawPitchDeg(reals.cameras[i], &yaw, nullptr);
+      all.push_back(static_cast<int>(i));
+      (IsBackView(yaw) ? back : front).push_back(static_cast<int>(i));
+    }
+    const FeatureStats real_all = StatsOf(*fx, reals.images, all);
+    Json results = Json::object();
+    const std::string m = fx->MetricName();
+    if (wants("fid")) {
+      const auto fakes = GenerateFakes(renderer, reals.cameras, o.metric_res, false, "fakes");
+      results[m + "_all"] = FrechetDistance(real_all, StatsOf(*fx, fakes, all));
+      if (front.size() >= 2) {
+        results[m + "_front"] =
+            FrechetDistance(StatsOf(*fx, reals.images, front), StatsOf(*fx, fakes, front));
+      }
+      if (back.size() >= 2) {
+        results[m + "_back"] =
+            FrechetDistance(StatsOf(*fx, reals.images, back), StatsOf(*fx, fakes, back));
+      }
+    }
+    if (wants("fid_swap")) {
+      const auto swapped =
+          GenerateFakes(renderer, reals.cameras, o.metric_res, true, "swapped fakes");
+      results[m + "_swap"] = FrechetDistance(real_all, StatsOf(*fx, swapped, all));
+    }
+    Json line = base;
+    line["metric"] = m;
+    line["results"] = results;
+    line["num_real"] = reals.images.size();
+    line["num_gen"] = reals.images.size();
+    line["num_front"] = front.size();
+    line["num_back"] = back.size();
+    line["resolution"] = o.metric_res;
+    line["feature_net"] = o.feature_net.empty() ? "built-in" : o.feature_net;
+    line["total_time"] = timer.Seconds();
+    AppendMetric(run_dir, m, line);
+  }
+  if (wants("fidelity")) {
+    LogHeading("Fidelity to the teacher (held-out seeds)");
+    Timer timer;
+    const auto seeds = ParseSeedList(o.eval_seeds, "eval_seeds");
+    PoseSamplerOptions poses;
+    std::mt19937_64 rng(777);
+    double psnr = 0, ssim = 0, iou = 0, miou = 0;
+    int n = 0;
+    Progress progress("fidelity", static_cast<long>(seeds.size()));
+    for (uint32_t seed : seeds) {
+      std::vector<Camera> cams;
+      for (int k = 0; k < o.eval_cameras; ++k) {
+        const Pose p = SamplePose(poses, rng);
+        cams.push_back(OrbitCamera(p.yaw_deg, p.pitch_deg));
+      }
+      ProceduralTeacher teacher(LatentFromSeed(seed));
+      for (const Camera& cam : cams) {
+        // Conditioned on the true camera, as the reconstruction losses are in training.
+        torch::NoGradGuard no_grad;
+        auto [w_hair, w_face] =
+            renderer.generator()->Map(model::LatentsFromSeeds({seed}), LabelsOf({cam}), 1.0);
+        auto out = renderer.Synthesize(w_hair, w_face, 1.0);
+        const HeadView v = renderer.RenderViews(out, 0, {cam}, o.metric_res, false)[0];
+        const TeacherRender t = teacher.Render(cam, o.metric_res, o.metric_res);
+        LabelImage mask(o.metric_res, o.metric_res);
+        for (size_t i = 0; i < mask.data.size(); ++i) mask.data[i] = v.seg.data[i] > 0 ? 255 : 0;
+        psnr += Psnr(v.rgb, t.rgb);
+        ssim += Ssim(v.rgb, t.rgb);
+        iou += MaskIou(mask, t.mask);
+        double m = 0;
+        int classes = 0;
+        for (int label : {1, 2}) {
+          const double l = LabelIou(v.seg, t.seg, label);
+          if (!std::isnan(l)) m += l, ++classes;
+        }
+        miou += classes ? m / classes : 1.0;
+        ++n;
+      }
+      progress.Step();
+    }
+    progress.Finish();
+    Json line = base;
+    line["metric"] = "fidelity";
+    line["results"] = {{"psnr", psnr / n},
+                       {"ssim", ssim / n},
+                       {"mask_iou", iou / n},
+                       {"seg_miou_face_hair", miou / n}};
+    line["num_views"] = n;
+    line["resolution"] = o.metric_res;
+    line["total_time"] = timer.Seconds();
+    AppendMetric(run_dir, "fidelity", line);
+  }
+  if (wants("id")) {
+    LogHeading("Multi-view identity consistency");
+    Json line = base;
+    line["metric"] = "id_consistency";
+    if (o.id_net.empty()) {
+      LogWarn(
+          "no --id-net given: multi-view identity consistency needs a face-recognition "
+          "TorchScript network (e.g. ArcFace); not computed");
+      line["results"] = {{"id_consistency", nullptr}};
+      line["skipped"] = "no --id-net given";
+    } else {
+      IdentityNetwork net(o.id_net, o.device);
+      const auto seeds = ParseSeedList(o.eval_seeds, "eval_seeds");
+      double total = 0;
+      int pairs = 0;
+      for (uint32_t seed : seeds) {
+        auto [w_hair, w_face] = renderer.MapSeeds({seed}, o.trunc);
+        auto out = renderer.Synthesize(w_hair, w_face, o.cfg);
+        // Frontal reference against views within the face-visible range (as the paper's protocol).
+        std::vector<Camera> cams;
+        for (double yaw : {0.0, -30.0, 30.0, -60.0, 60.0}) cams.push_back(OrbitCamera(yaw, 0));
+        std::vector<Image> images;
+        for (const auto& v : renderer.RenderViews(out, 0, cams, o.metric_res, false))
+          images.push_back(v.rgb);
+        const auto e = net.Embed(images);
+        const int d = net.Dim();
+        for (size_t k = 1; k < images.size(); ++k) {
+          double dot = 0;
+          for (int j = 0; j < d; ++j) dot += e[j] * e[k * d + j];
+          total += dot;
+          ++pairs;
+        }
+      }
+      line["results"] = {{"id_consistency", total / std::max(pairs, 1)}};
+      line["num_pairs"] = pairs;
+    }
+    AppendMetric(run_dir, "id", line);
+  }
+}
+
+}  // namespace
+
+void RenderOptions::Check() const {
+  CheckCommon(network, trunc, res, threads, device);
+  GH_CHECK_OPTION(turntable >= 0 && turntable <= 3600, "turntable", "must lie in [0, 3600] frames");
+  GH_CHECK_OPTION(std::abs(pitch) < 89.0, "pitch", "must lie in (-89, 89) degrees");
+  GH_CHECK_OPTION(cfg >= -1.0 && cfg <= 3.0, "cfg", "must lie in [-1, 3]");
+  ParseSeedList(seeds, "seeds");
+  ParseNumberList(yaws, "yaws");
+  for (const auto& m : SplitList(metrics)) {
+    const bool known =
+        std::find(std::begin(kMetricNames), std::end(kMetricNames), m) != std::end(kMetricNames);
+    GH_CHECK_OPTION(known, "metrics",
+                    "has an unknown metric '" + m + "' (fid, fid_swap, fidelity, id)");
+  }
+  GH_CHECK_OPTION(num_samples >= 2, "num_samples", "must be >= 2");
+  GH_CHECK_OPTION(eval_cameras >= 1, "eval_cameras", "must be >= 1");
+  GH_CHECK_OPTION(metric_res >= 16 && metric_res <= 1024, "metric_res", "must lie in [16, 1024]");
+  ParseSeedList(eval_seeds, "eval_seeds");
+}
+
+void RunRender(const RenderOptions& o) {
+  Timer timer;
+  LogHeading("render");
+  const auto seeds = ParseSeedList(o.seeds, "seeds");
+  const auto yaws = ParseNumberList(o.yaws, "yaws");
+  HeadRenderer renderer(o.network, o.device, o.threads);
+  LogInfo("snapshot %s", renderer.snapshot().c_str());
+  const fs::path out_dir(o.out);
+  fs::create_directories(out_dir);
+  WriteRunRecord(out_dir, "render", Json(o));
+  std::vector<Camera> cams;
+  for (double yaw : yaws) cams.push_back(OrbitCamera(yaw, o.pitch));
+  std::vector<Image> sheet_cells;
+  Progress progress("heads", static_cast<long>(seeds.size()));
+  for (uint32_t seed : seeds) {
+    const fs::path dir = out_dir / SeedDirName(seed);
+    fs::create_directories(dir);
+    auto [w_hair, w_face] = renderer.MapSeeds({seed}, o.trunc);
+    auto out = renderer.Synthesize(w_hair, w_face, o.cfg);
+    const auto views = renderer.RenderViews(out, 0, cams, o.res, o.normals);
+    std::vector<Image> rgb_row, seg_row, normal_row;
+    for (size_t k = 0; k < views.size(); ++k) {
+      WriteView(dir, YawName(yaws[k]), views[k], o.normals);
+      rgb_row.push_back(views[k].rgb);
+      seg_row.push_back(ColorizeSegmentation(views[k].seg));
+      if (o.normals) normal_row.push_back(views[k].hair_normals);
+    }
+    sheet_cells.insert(sheet_cells.end(), rgb_row.begin(), rgb_row.end());
+    sheet_cells.insert(sheet_cells.end(), seg_row.begin(), seg_row.end());
+    sheet_cells.insert(sheet_cells.end(), normal_row.begin(), normal_row.end());
+    WriteExports(dir, renderer, out, 0, o.ply, o.mesh);
+    if (o.turntable > 0) {
+      const fs::path frames = dir / "turntable";
+      fs::create_directories(frames);
+      const int batch = 8;
+      for (int start = 0; start < o.turntable; start += batch) {
+        std::vector<Camera> tcams;
+        for (int f = start; f < std::min(o.turntable, start + batch); ++f) {
+          tcams.push_back(OrbitCamera(360.0 * f / o.turntable, o.pitch));
+        }
+        const auto tviews = renderer.RenderViews(out, 0, tcams, o.res, false);
+        for (size_t k = 0; k < tviews.size(); ++k) {
+          char name[32];
+          std::snprintf(name, sizeof(name), "frame_%04d.png", static_cast<int>(start + k));
+          WriteImage((frames / name).string(), tviews[k].rgb);
+        }
+      }
+      MaybeEncodeVideo(frames, dir / "turntable.mp4");
+    }
+    progress.Step();
+  }
+  progress.Finish();
+  // Contact sheet: per seed a row of RGB views, one of segmentation, one of hair-mesh normals.
+  const int thumb = std::min(o.res, 192);
+  for (auto& cell : sheet_cells) cell = ResizeBilinear(cell, thumb, thumb);
+  WriteImage((out_dir / "contact_sheet.png").string(),
+             MakeGrid(sheet_cells, static_cast<int>(yaws.size()), 2, 1.0f));
+  if (!o.metrics.empty()) RunMetrics(o, renderer);
+  LogInfo("wrote %zu heads to %s (contact_sheet.png) in %s", seeds.size(), o.out.c_str(),
+          FormatDuration(timer.Seconds()).c_str());
+}
+
+void SwapOptions::Check() const {
+  CheckCommon(network, trunc, res, threads, device);
+  GH_CHECK_OPTION(face_seed >= 0, "face_seed", "must be >= 0");
+  GH_CHECK_OPTION(hair_seed >= 0, "hair_seed", "must be >= 0");
+  for (double w : ParseNumberList(cfg, "cfg")) {
+    GH_CHECK_OPTION(w >= -1.0 && w <= 3.0, "cfg", "factors must lie in [-1, 3]");
+  }
+  ParseNumberList(yaws, "yaws");
+  GH_CHECK_OPTION(std::abs(pitch) < 89.0, "pitch", "must lie in (-89, 89) degrees");
+  GH_CHECK_OPTION(interpolate.empty() || interpolate == "hair" || interpolate == "face",
+                  "interpolate", "must be hair or face");
+  GH_CHECK_OPTION(steps >= 2 && steps <= 64, "steps", "must lie in [2, 64]");
+  if (!pairs.empty()) RequireFile(pairs, "pairs file");
+}
+
+namespace {
+std::vector<std::pair<uint32_t, uint32_t>> ReadPairs(const std::string& path) {
+  std::vector<std::pair<uint32_t, uint32_t>> pairs;
+  std::istringstream in(ReadText(path));
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.find_first_not_of(" \t\r") == std::string::npos || line[0] == '#') continue;
+    std::istringstream ls(line);
+    long long a = -1, b = -1;
+    std::string rest;
+    if (!(ls >> a >> b) || (ls >> rest) || a < 0 || b < 0 || a > 4294967295LL || b > 4294967295LL) {
+      throw InputError(path, "line " + std::to_string(line_no) +
+                                 ": expected 'face_seed hair_seed' (two seeds), got '" + line +
+                                 "'");
+    }
+    pairs.emplace_back(static_cast<uint32_t>(a), static_cast<uint32_t>(b));
+  }
+  if (pairs.empty()) throw InputError(path, "no pairs in file");
+  return pairs;
+}
+}  // namespace
+
+void RunSwap(const SwapOptions& o) {
+  Timer timer;
+  LogHeading("swap");
+  HeadRenderer renderer(o.network, o.device, o.threads);
+  const auto omegas = ParseNumberList(o.cfg, "cfg");
+  const auto yaws = ParseNumberList(o.yaws, "yaws");
+  std::vector<Camera> cams;
+  for (double yaw : yaws) cams.push_back(OrbitCamera(yaw, o.pitch));
+  const fs::path out_dir(o.out);
+  fs::create_directories(out_dir);
+  WriteRunRecord(out_dir, "swap", Json(o));
+  const auto pairs = o.pairs.empty()
+                         ? std::vector<std::pair<uint32_t, uint32_t>>{{o.face_seed, o.hair_seed}}
+                         : ReadPairs(o.pairs);
+  Progress progress("pairs", static_cast<long>(pairs.size()));
+  for (const auto& [face_seed, hair_seed] : pairs) {
+    char name[64];
+    std::snprintf(name, sizeof(name), "face%04u_hair%04u", face_seed, hair_seed);
+    const fs::path dir = out_dir / name;
+    fs::create_directories(dir);
+    auto [wh_face, wf_face] = renderer.MapSeeds({face_seed}, o.trunc);
+    auto [wh_hair, wf_hair] = renderer.MapSeeds({hair_seed}, o.trunc);
+    (void)wf_hair;
+    std::vector<Image> cells;
+    // Row per subject: the face seed as generated, the hair seed as generated, then the swap per
+    // omega.
+    auto add_row = [&](const torch::Tensor& w_hair, const torch::Tensor& w_face, double omega,
+                       const std::string& prefix, bool write) {
+      auto out = renderer.Synthesize(w_hair, w_face, omega);
+      const auto views = renderer.RenderViews(out, 0, cams, o.res, false);
+      for (size_t k = 0; k < views.size(); ++k) {
+        cells.push_back(views[k].rgb);
+        if (write) {
+          WriteImage((dir / (prefix + "_" + YawName(yaws[k]) + "_rgb.png")).string(), views[k].rgb);
+          WriteImage((dir / (prefix + "_" + YawName(yaws[k]) + "_seg.png")).string(),
+                     ColorizeSegmentation(views[k].seg));
+        }
+      }
+      return out;
+    };
+    add_row(wh_face, wf_face, 1.0, "face_source", true);
+    add_row(wh_hair, wf_hair, 1.0, "hair_source", true);
+    for (double omega : omegas) {
+      char prefix[32];
+      std::snprintf(prefix, sizeof(prefix), "swap_cfg%.2f", omega);
+      auto out = add_row(wh_hair, wf_face, omega, prefix, true);
+      if (o.ply) {
+        for (const char* part : {"all", "hair", "face"}) {
+          WriteGaussianPly((dir / (std::string(prefix) + "_gaussians_" + part + ".ply")).string(),
+                           renderer.ExportGaussians(out, 0, part));
+        }
+      }
+    }
+    WriteImage((dir / "swap_grid.png").string(),
+               MakeGrid(cells, static_cast<int>(yaws.size()), 2, 1.0f));
+    if (!o.interpolate.empty()) {
+      // Latent interpolation strip: lerp one latent from face_seed's to hair_seed's, keep the
+      // other.
+      std::vector<Image> strip;
+      for (int s = 0; s < o.steps; ++s) {
+        const double t = static_cast<double>(s) / (o.steps - 1);
+        torch::Tensor w_hair = o.interpolate == "hair" ? torch::lerp(wh_face, wh_hair, t) : wh_face;
+        torch::Tensor w_face = o.interpolate == "face" ? torch::lerp(wf_face, wf_hair, t) : wf_face;
+        auto out = renderer.Synthesize(w_hair, w_face, omegas.back());
+        for (const auto& v : renderer.RenderViews(out, 0, {cams.front()}, o.res, false))
+          strip.push_back(v.rgb);
+      }
+      WriteImage((dir / ("lerp_" + o.interpolate + ".png")).string(),
+                 MakeGrid(strip, o.steps, 2, 1.0f));
+    }
+    progress.Step();
+  }
+  progress.Finish();
+  LogInfo("wrote %zu swaps to %s in %s", pairs.size(), o.out.c_str(),
+          FormatDuration(timer.Seconds()).c_str());
+}
+
+}  // namespace gh
