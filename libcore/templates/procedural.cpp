@@ -188,7 +188,20 @@ TriMesh MakeFaceTemplate() {
   for (size_t v = 0; v < border.size(); ++v) interior[v] = !border[v];
   int seam_end = NearestVertex(mesh, {0.0, an::kCrownY, an::kSkullCentreZ - 0.05}, &interior);
   std::vector<int> seam = MidlinePath(mesh, seam_start, seam_end, border);
-  templates::ParameterizeArap(&mesh, seam);
+  // ARAP on its own gives the front of the face less than the average texel density (the middle
+  // of a flattened dome is compressed); parameterise a copy whose front is inflated radially, so
+  // that the face gets more texels than the back of the head and the neck.
+  TriMesh inflated = mesh;
+  const Vector3d face_centre(0.0, -0.02, 0.0);
+  for (int v = 0; v < mesh.NumVertices(); ++v) {
+    Vector3d d = mesh.vertices.row(v).transpose() - face_centre;
+    double angle = std::acos(std::clamp(d.normalized().z(), -1.0, 1.0));  // from the +z axis
+    double gain = 1.0 + templates::kFaceUvGain * std::exp(-std::pow(angle / 0.75, 2));
+    inflated.vertices.row(v) = (face_centre + gain * d).transpose();
+  }
+  templates::ParameterizeArap(&inflated, seam);
+  mesh.uvs = inflated.uvs;
+  mesh.face_uvs = inflated.face_uvs;
   int chin = NearestVertex(mesh, {0.0, an::kChinY + 0.02, 0.22});
   int brow = NearestVertex(mesh, {0.0, 0.1, an::kForeheadZ});
   FitUvsIntoUnitSquare(&mesh, 0.01, chin, brow);

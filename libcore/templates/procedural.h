@@ -24,6 +24,9 @@ namespace templates {
 // Target edge lengths (world units) of the isotropic remeshing.
 constexpr double kFaceEdgeLength = 0.0118;
 constexpr double kHairEdgeLength = 0.0115;
+// Radial inflation of the face front (1 + gain at the nose, fading over ~45 degrees) applied to
+// the copy of the mesh that ARAP flattens: the face front gets more texels.
+constexpr double kFaceUvGain = 1.3;
 }  // namespace templates
 
 }  // namespace gh

@@ -1,6 +1,7 @@
 #include "templates/templates_stage.h"
 
 #include <string>
+#include <vector>
 
 #include "base/camera.h"
 #include "base/error.h"
@@ -105,6 +106,20 @@ void RunTemplates(const TemplatesOptions& options) {
     TexelMap texels = BuildTexelMap(*item.mesh, options.texture_res);
     WriteMesh((out / item.file).string(), *item.mesh);
     manifest[item.name] = Describe(item.file, *item.mesh, uv, texels);
+    if (item.mesh == &face) {
+      // The face proper (forehead to chin, in front of the ears) gets more texels by design.
+      std::vector<bool> front(face.NumFaces());
+      for (int f = 0; f < face.NumFaces(); ++f) {
+        Eigen::Vector3d c =
+            (face.vertices.row(face.faces(f, 0)) + face.vertices.row(face.faces(f, 1)) +
+             face.vertices.row(face.faces(f, 2)))
+                .transpose() /
+            3.0;
+        front[f] = c.z() > 0.12 && c.y() > -0.27 && c.y() < 0.15;
+      }
+      manifest["face"]["front_texel_density_ratio"] = RegionDensityRatio(face, front);
+      manifest["face"]["front_region"] = "face centroids with z > 0.12 and -0.27 < y < 0.15";
+    }
     LogInfo(
         "%s: %d vertices, %d faces, UV coverage %.3f of %dx%d, area distortion p5 %.2f "
         "p50 %.2f p95 %.2f",

@@ -108,6 +108,28 @@ UvDistortion MeasureUvDistortion(const TriMesh& mesh) {
   return out;
 }
 
+double RegionDensityRatio(const TriMesh& mesh, const std::vector<bool>& in_region) {
+  if (!mesh.HasUvs() || static_cast<int>(in_region.size()) != mesh.NumFaces()) {
+    throw Error("RegionDensityRatio: needs UVs and one flag per face");
+  }
+  double uv_all = 0.0, uv_in = 0.0, xyz_all = 0.0, xyz_in = 0.0;
+  for (int f = 0; f < mesh.NumFaces(); ++f) {
+    Eigen::Vector3d p[3];
+    for (int k = 0; k < 3; ++k) p[k] = mesh.vertices.row(mesh.faces(f, k)).transpose();
+    double a3 = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).norm();
+    double a2 =
+        std::abs(SignedArea2d(CornerUv(mesh, f, 0), CornerUv(mesh, f, 1), CornerUv(mesh, f, 2)));
+    uv_all += a2;
+    xyz_all += a3;
+    if (in_region[f]) {
+      uv_in += a2;
+      xyz_in += a3;
+    }
+  }
+  if (xyz_in <= 0.0 || uv_all <= 0.0) return 0.0;
+  return (uv_in / uv_all) / (xyz_in / xyz_all);
+}
+
 long CountUvOverlaps(const TriMesh& mesh, int resolution) {
   if (!mesh.HasUvs()) return 0;
   std::vector<uint8_t> hits(static_cast<size_t>(resolution) * resolution, 0);

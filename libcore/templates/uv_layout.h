@@ -2,6 +2,7 @@
 // UV layout helpers: fitting a chart into the unit square, distortion figures, overlap checks.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <vector>
 
 #include "base/mesh.h"
 
@@ -26,6 +27,10 @@ struct UvDistortion {
   int num_flipped_faces = 0;          // UV triangles with non-positive signed area
 };
 UvDistortion MeasureUvDistortion(const TriMesh& mesh);
+
+// Texel density of the faces selected by `in_region` (one flag per face) relative to the whole
+// mesh: (UV area share of the region) / (3D area share of the region); > 1 = more texels.
+double RegionDensityRatio(const TriMesh& mesh, const std::vector<bool>& in_region);
 
 // Samples a resolution x resolution grid of points over [0,1]^2 and counts the samples that lie
 // strictly inside more than one UV triangle (0 for a non-overlapping layout).

@@ -243,13 +243,17 @@ TEST(UvLayout, DistortionAndOverlapMeasures) {
   EXPECT_NEAR(d.angle_error_mean_deg, 0.0, 1e-9);
   EXPECT_EQ(d.num_flipped_faces, 0);
   EXPECT_EQ(CountUvOverlaps(square, 64), 0);
-  // Squash one triangle's UVs: its density doubles; then fold it over the other one.
+  // Squash one triangle's UVs to half its area (a third of the UV area for half the surface),
+  // then fold one over the other.
   TriMesh squashed = square;
   squashed.uvs.conservativeResize(5, 2);
   squashed.uvs.row(4) << 1.0, 0.5;
   squashed.face_uvs.row(0) << 0, 1, 4;
   d = MeasureUvDistortion(squashed);
   EXPECT_GT(d.angle_error_mean_deg, 1.0);
+  EXPECT_NEAR(RegionDensityRatio(squashed, {true, false}), 2.0 / 3.0, 1e-12);
+  EXPECT_NEAR(RegionDensityRatio(squashed, {false, true}), 4.0 / 3.0, 1e-12);
+  EXPECT_NEAR(RegionDensityRatio(square, {true, false}), 1.0, 1e-12);
   TriMesh folded = square;
   folded.face_uvs.row(1) << 0, 1, 2;  // the same UV triangle twice
   EXPECT_GT(CountUvOverlaps(folded, 64), 100);
@@ -334,6 +338,8 @@ TEST(RunTemplates, WritesMeshesManifestPreviewAndRunRecord) {
     EXPECT_EQ(ReadText(out / file), ReadText(fs::path(again.out) / file)) << file;
   }
   EXPECT_FALSE(fs::exists(fs::path(again.out) / "preview.png"));
+  // The front of the face has more texels than the average, as documented.
+  EXPECT_GT(manifest.at("face").at("front_texel_density_ratio").get<double>(), 1.0);
 }
 
 }  // namespace
