@@ -93,7 +93,12 @@ void RunTemplates(const TemplatesOptions& options) {
       "EG3D world units (+y up, face toward +z); 1 mm = " + std::to_string(kWorldUnitsPerMm);
   manifest["texel_rule"] = "texel (r,c) at uv ((c+0.5)/T, (r+0.5)/T); kept when coverage > 0.99";
   manifest["uv_layout"] =
-      "face: one ARAP chart cut up the back midline from the neck rim to the crown; hair: one "
+      "face: one ARAP chart cut up the back midline from the neck rim to the crown, computed on a "
+      "copy whose front is inflated radially so the face front gets more texels "
+      "(front_texel_density_ratio); hair: one ARAP chart (a disc, no cut); v points up "
+      "(chin -> brow; curtain -> hairline)";
+hair:
+  one "
       "ARAP chart (a disc, no cut); v points up (chin -> brow; curtain -> hairline)";
   struct Item {
     const char* name;
