@@ -97,9 +97,6 @@ void RunTemplates(const TemplatesOptions& options) {
       "copy whose front is inflated radially so the face front gets more texels "
       "(front_texel_density_ratio); hair: one ARAP chart (a disc, no cut); v points up "
       "(chin -> brow; curtain -> hairline)";
-hair:
-  one "
-      "ARAP chart (a disc, no cut); v points up (chin -> brow; curtain -> hairline)";
   struct Item {
     const char* name;
     const char* file;
