@@ -71,6 +71,15 @@ CameraLabel ParseEg3dLabel(const Json& value, const std::string& source, const s
   return label;
 }
 
+Json ReadLabelsJson(const std::string& path) {
+  const std::string text = ReadText(path);
+  try {
+    return Json::parse(text);
+  } catch (const Json::exception& e) {
+    throw InputError(path, std::string("not valid JSON (") + e.what() + ")");
+  }
+}
+
 Json MakeDatasetManifest(int resolution, const Json& teacher, const Json& shard,
                          const std::vector<DatasetEntry>& entries, int num_latents,
                          const Json& subjects, bool has_masks, bool has_segs) {
@@ -111,7 +120,7 @@ Dataset ReadDataset(const std::string& dir) {
   if (!entries.is_array()) throw InputError(manifest_path.string(), "'entries' is not a list");
 
   const fs::path labels_path = fs::path(dir) / "dataset.json";
-  const Json labels_json = ReadJson(labels_path);
+  const Json labels_json = ReadLabelsJson(labels_path.string());
   if (!labels_json.is_object() || !labels_json.contains("labels") ||
       !labels_json["labels"].is_array()) {
     throw InputError(labels_path.string(), "not an EG3D dataset.json (no 'labels' list)");

@@ -49,6 +49,9 @@ Json Eg3dLabelsJson(const std::vector<DatasetEntry>& entries);
 // Parses one EG3D label (a JSON array of 25 finite numbers); throws InputError naming `source`.
 CameraLabel ParseEg3dLabel(const Json& value, const std::string& source, const std::string& what);
 
+// ReadJson that also turns number overflows (1e999) into an InputError naming the file.
+Json ReadLabelsJson(const std::string& path);
+
 // The dataset manifest (shared by the teacher stage, merge and import, so that merged shards are
 // byte-identical to one run).
 Json MakeDatasetManifest(int resolution, const Json& teacher, const Json& shard,

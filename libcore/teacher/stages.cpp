@@ -509,7 +509,7 @@ void RunImport(const ImportOptions& o) {
   if (!o.masks.empty()) RequireDir(o.masks, "masks folder");
   if (!o.segs.empty()) RequireDir(o.segs, "segmentations folder");
   // Labels.
-  const Json labels_json = ReadJson(o.labels);
+  const Json labels_json = ReadLabelsJson(o.labels);
   if (!labels_json.is_object() || !labels_json.contains("labels") ||
       !labels_json["labels"].is_array()) {
     throw InputError(o.labels, "not an EG3D dataset.json (no 'labels' list)");
