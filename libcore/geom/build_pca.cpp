@@ -1,0 +1,115 @@
+#include "geom/build_pca.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "base/error.h"
+#include "base/fileio.h"
+#include "base/log.h"
+#include "base/runrecord.h"
+#include "geom/plot.h"
+
+namespace gh {
+
+void BuildPcaOptions::Check() const {
+  GH_CHECK_OPTION(!fits.empty(), "fits", "is required (folder of fitted .ply meshes)");
+  GH_CHECK_OPTION(!out.empty(), "out", "is required (output folder)");
+  GH_CHECK_OPTION(components >= 1 && components <= 4096, "components", "must be in [1, 4096]");
+  GH_CHECK_OPTION(preview_size >= 32 && preview_size <= 1024, "preview_size",
+                  "must be in [32, 1024]");
+  GH_CHECK_OPTION(preview_components >= 0, "preview_components", "must be >= 0");
+}
+
+HairPca RunBuildPca(const BuildPcaOptions& options) {
+  options.Check();
+  LogHeading("build-pca");
+  Timer timer;
+  RequireDir(options.fits, "folder of fitted meshes");
+  std::vector<fs::path> paths;
+  for (const auto& entry : fs::directory_iterator(options.fits)) {
+    if (entry.is_regular_file() && entry.path().extension() == ".ply")
+      paths.push_back(entry.path());
+  }
+  std::sort(paths.begin(), paths.end());
+  if (paths.size() < 2) {
+    throw InputError(options.fits, "needs at least two fitted .ply meshes, found " +
+                                       std::to_string(paths.size()));
+  }
+  std::vector<TriMesh> fits;
+  std::vector<std::string> subjects;
+  Progress progress("reading fits", static_cast<long>(paths.size()));
+  for (const fs::path& path : paths) {
+    fits.push_back(ReadMesh(path.string()));
+    subjects.push_back(path.stem().string());
+    progress.Step();
+  }
+  progress.Finish();
+  const TriMesh tmpl = options.template_mesh.empty() ? fits[0] : ReadMesh(options.template_mesh);
+  for (size_t i = 0; i < fits.size(); ++i) {
+    if (fits[i].NumVertices() != tmpl.NumVertices() || fits[i].faces != tmpl.faces) {
+      throw InputError(
+          paths[i].string(),
+          "topology differs from the template " +
+              (options.template_mesh.empty() ? paths[0].string() : options.template_mesh) + " (" +
+              std::to_string(fits[i].NumVertices()) + " vertices, " +
+              std::to_string(fits[i].NumFaces()) + " faces vs " +
+              std::to_string(tmpl.NumVertices()) + ", " + std::to_string(tmpl.NumFaces()) +
+              "; same face order needed)");
+    }
+  }
+  const int n = static_cast<int>(fits.size());
+  const HairPca pca = ComputeHairPca(tmpl, fits, subjects, options.components);
+  if (pca.num_valid_components < options.components) {
+    LogWarn(
+        "%d fits give at most %d components with data; components %d..%d are padding "
+        "(zero vectors, zero variance), recorded in pca.json",
+        n, pca.num_valid_components, pca.num_valid_components, options.components - 1);
+  }
+  double cumulative = 0.0;
+  std::vector<double> xs = {0.0}, ys = {0.0};
+  for (int k = 0; k < pca.num_valid_components; ++k) {
+    cumulative += pca.explained_variance_ratio[k];
+    xs.push_back(k + 1);
+    ys.push_back(cumulative);
+  }
+  LogInfo(
+      "%d fits, %d vertices: sigma %.5f world units, %d components explain %.2f%% of the variance",
+      n, pca.NumVertices(), pca.sigma, pca.num_valid_components, 100.0 * cumulative);
+  WriteHairPca(options.out, pca);
+
+  // Cumulative explained variance (x: components 0..K, y: 0..1, grid at quarters).
+  const fs::path out(options.out);
+  WriteImage((out / "explained_variance.png").string(),
+             LinePlot({{xs, ys, Eigen::Vector3f(0.1f, 0.3f, 0.8f)}}, 480, 320, 0.0,
+                      std::max(1, pca.num_valid_components), 0.0, 1.0, 4));
+
+  // Shape modes: one row per component, columns -2, 0, +2 sd front then side.
+  const int shown = std::min(options.preview_components, pca.num_valid_components);
+  const TriMesh mean_mesh = pca.MeshAt(Eigen::VectorXd());
+  const Eigen::Vector3d centre = mean_mesh.vertices.colwise().mean().transpose();
+  const double radius =
+      (mean_mesh.vertices.rowwise() - centre.transpose()).rowwise().norm().maxCoeff();
+  std::vector<Image> cells;
+  const int size = options.preview_size;
+  for (int k = 0; k < std::max(shown, 1); ++k) {
+    for (double yaw : {0.0, 90.0}) {
+      const Camera camera = FramingCamera(centre, 1.15 * radius, yaw);
+      for (double sd : {-2.0, 0.0, 2.0}) {
+        Eigen::VectorXd theta = Eigen::VectorXd::Zero(std::max(shown, 1));
+        if (shown > 0) theta[k] = sd * std::sqrt(pca.variances[k]);
+        const TriMesh mesh = shown > 0 ? pca.MeshAt(theta) : mean_mesh;
+        const Eigen::Vector3f colour = sd < 0   ? Eigen::Vector3f(0.55f, 0.65f, 0.95f)
+                                       : sd > 0 ? Eigen::Vector3f(0.95f, 0.6f, 0.45f)
+                                                : Eigen::Vector3f(0.8f, 0.8f, 0.8f);
+        cells.push_back(RenderShaded({&mesh}, {colour}, camera, size, size));
+      }
+    }
+  }
+  WriteImage((out / "shape_modes.png").string(), MakeGrid(cells, 6));
+  WriteRunRecord(out, "build-pca", Json(options));
+  LogInfo("wrote %s (pca.json, explained_variance.png, shape_modes.png) in %s", options.out.c_str(),
+          FormatDuration(timer.Seconds()).c_str());
+  return pca;
+}
+
+}  // namespace gh
