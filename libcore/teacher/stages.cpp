@@ -453,15 +453,18 @@ struct ImportItem {
   std::string image_path, mask_path, seg_path;
 };
 
-// A file next to `name` in `dir`: the same relative name, or the same stem with .png.
+// The companion of image `name` in `dir`: the same relative name, or the same file name, each also
+// with the extension .png.
 std::string CompanionPath(const std::string& dir, const std::string& name,
                           const std::string& what) {
-  const fs::path same = fs::path(dir) / name;
-  if (fs::is_regular_file(same)) return same.string();
-  fs::path png = same;
-  png.replace_extension(".png");
-  if (fs::is_regular_file(png)) return png.string();
-  throw InputError(same.string(), what + " is missing");
+  const fs::path rel(name);
+  for (const fs::path& candidate : {rel, rel.filename()}) {
+    fs::path p = fs::path(dir) / candidate;
+    if (fs::is_regular_file(p)) return p.string();
+    p.replace_extension(".png");
+    if (fs::is_regular_file(p)) return p.string();
+  }
+  throw InputError((fs::path(dir) / name).string(), what + " is missing");
 }
 
 LabelImage ReadMask(const std::string& path) {
