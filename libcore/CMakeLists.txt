@@ -60,7 +60,7 @@ gh_module(app TORCH DEPS core_model core_eval core_teacher core_splat)
 # The shared library links the external dependencies only (module archives are inside it).
 list(FILTER GH_MODULE_DEPS EXCLUDE REGEX "^core_")
 list(REMOVE_DUPLICATES GH_MODULE_DEPS)
-add_library(core SHARED ${CMAKE_CURRENT_SOURCE_DIR}/base/libcore_anchor.cpp ${GH_MODULE_OBJECTS})
+add_library(core SHARED ${CMAKE_CURRENT_SOURCE_DIR}/libcore_anchor.cpp ${GH_MODULE_OBJECTS})
 target_include_directories(core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
                                        ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(core PUBLIC ${GH_MODULE_DEPS} CGAL::CGAL ${TORCH_LIBRARIES})
