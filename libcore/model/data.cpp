@@ -1,0 +1,184 @@
+#include "model/data.h"
+
+#include <random>
+
+#include "base/error.h"
+#include "base/fileio.h"
+#include "base/image.h"
+
+namespace gh::model {
+
+namespace F = torch::nn::functional;
+
+namespace {
+
+uint64_t SplitMix(uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+}  // namespace
+
+std::vector<int> BatchEntries(uint64_t seed, long step, int batch, int num_entries) {
+  std::mt19937_64 rng(SplitMix(seed * 0x100000001B3ull + static_cast<uint64_t>(step)));
+  std::uniform_int_distribution<int> pick(0, num_entries - 1);
+  std::vector<int> entries(batch);
+  for (int& e : entries) e = pick(rng);
+  return entries;
+}
+
+void LoadEntry(const Dataset& dataset, int index, int resolution, torch::Tensor* rgb,
+               torch::Tensor* mask, torch::Tensor* seg) {
+  const DatasetEntry& entry = dataset.entries.at(index);
+  const std::string image_path = dataset.ImagePath(entry);
+  const std::string mask_path = dataset.MaskPath(entry);
+  const std::string seg_path = dataset.SegPath(entry);
+  const Image image = ReadImage(image_path);
+  const LabelImage mask_image = ReadLabelImage(mask_path);
+  const LabelImage seg_image = ReadLabelImage(seg_path);
+  const int size = image.width;
+  if (image.height != size || image.channels < 3) {
+    throw InputError(image_path, "expected a square RGB image, got " + std::to_string(image.width) +
+                                     "x" + std::to_string(image.height) + "x" +
+                                     std::to_string(image.channels));
+  }
+  if (mask_image.width != size || mask_image.height != size) {
+    throw InputError(mask_path, "mask size differs from its image (" + std::to_string(size) + ")");
+  }
+  if (seg_image.width != size || seg_image.height != size) {
+    throw InputError(seg_path, "segmentation size differs from its image");
+  }
+  if (size < resolution || size % resolution != 0) {
+    throw InputError(image_path, "image size " + std::to_string(size) +
+                                     " is not a multiple of the training resolution " +
+                                     std::to_string(resolution));
+  }
+  auto full = torch::from_blob(const_cast<float*>(image.data.data()), {size, size, image.channels},
+                               torch::kFloat)
+                  .index({"...", torch::indexing::Slice(0, 3)})
+                  .permute({2, 0, 1})
+                  .clone();
+  if (!torch::isfinite(full).all().item<bool>()) throw InputError(image_path, "non-finite pixels");
+  auto m =
+      torch::from_blob(const_cast<uint8_t*>(mask_image.data.data()), {1, size, size}, torch::kUInt8)
+          .to(torch::kFloat) /
+      255.0;
+  auto s =
+      torch::from_blob(const_cast<uint8_t*>(seg_image.data.data()), {size, size}, torch::kUInt8)
+          .to(torch::kLong);
+  if (s.max().item<int64_t>() > 2) {
+    throw InputError(seg_path, "labels must be 0 (background), 1 (face) or 2 (hair)");
+  }
+  const int factor = size / resolution;
+  if (factor > 1) {
+    full = F::avg_pool2d(full.unsqueeze(0), F::AvgPool2dFuncOptions(factor)).squeeze(0);
+    m = F::avg_pool2d(m.unsqueeze(0), F::AvgPool2dFuncOptions(factor)).squeeze(0);
+    using torch::indexing::Slice;
+    s = s.index({Slice(factor / 2, torch::indexing::None, factor),
+                 Slice(factor / 2, torch::indexing::None, factor)})
+            .clone();
+  }
+  *rgb = full;
+  *mask = m.clone();
+  *seg = s.clone();
+}
+
+BatchLoader::BatchLoader(const Dataset& dataset, int resolution, int batch, uint64_t seed,
+                         long first_step, int threads, int prefetch)
+    : dataset_(dataset),
+      resolution_(resolution),
+      batch_(batch),
+      prefetch_(std::max(1, prefetch)),
+      seed_(seed),
+      next_to_make_(first_step),
+      next_to_take_(first_step) {
+  const size_t n = dataset.entries.size();
+  cache_rgb_.resize(n);
+  cache_mask_.resize(n);
+  cache_seg_.resize(n);
+  cached_.assign(n, 0);
+  for (int t = 0; t < std::max(1, threads); ++t) workers_.emplace_back([this] { Work(); });
+}
+
+BatchLoader::~BatchLoader() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  for (auto& w : workers_) w.join();
+}
+
+TrainBatch BatchLoader::Assemble(long step) {
+  TrainBatch b;
+  b.step = step;
+  b.entries = BatchEntries(seed_, step, batch_, static_cast<int>(dataset_.entries.size()));
+  std::vector<torch::Tensor> rgb, mask, seg, z, labels;
+  for (int e : b.entries) {
+    bool have;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      have = cached_[e] != 0;
+    }
+    if (!have) {
+      torch::Tensor r, m, s;
+      LoadEntry(dataset_, e, resolution_, &r, &m, &s);
+      std::lock_guard<std::mutex> lock(mutex_);
+      cache_rgb_[e] = r;
+      cache_mask_[e] = m;
+      cache_seg_[e] = s;
+      cached_[e] = 1;
+    }
+    rgb.push_back(cache_rgb_[e]);
+    mask.push_back(cache_mask_[e]);
+    seg.push_back(cache_seg_[e]);
+    const DatasetEntry& entry = dataset_.entries[e];
+    const float* row = dataset_.latents.data() + static_cast<size_t>(entry.latent_row) * 512;
+    z.push_back(torch::from_blob(const_cast<float*>(row), {512}, torch::kFloat).clone());
+    labels.push_back(
+        torch::from_blob(const_cast<float*>(entry.label.data()), {25}, torch::kFloat).clone());
+  }
+  b.rgb = torch::stack(rgb);
+  b.mask = torch::stack(mask);
+  b.seg = torch::stack(seg);
+  b.z = torch::stack(z);
+  b.labels = torch::stack(labels);
+  return b;
+}
+
+void BatchLoader::Work() {
+  for (;;) {
+    long step;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      cv_.wait(lock, [&] { return stop_ || next_to_make_ < next_to_take_ + prefetch_; });
+      if (stop_) return;
+      step = next_to_make_++;
+    }
+    try {
+      TrainBatch b = Assemble(step);
+      std::lock_guard<std::mutex> lock(mutex_);
+      ready_[step] = std::move(b);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!error_) error_ = std::current_exception();
+    }
+    cv_.notify_all();
+  }
+}
+
+TrainBatch BatchLoader::Next() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  cv_.wait(lock, [&] { return error_ || ready_.count(next_to_take_) > 0; });
+  if (error_) std::rethrow_exception(error_);
+  TrainBatch b = std::move(ready_[next_to_take_]);
+  ready_.erase(next_to_take_);
+  ++next_to_take_;
+  lock.unlock();
+  cv_.notify_all();
+  return b;
+}
+
+}  // namespace gh::model

@@ -1,0 +1,63 @@
+#pragma once
+// Training batches from a teacher dataset, decoded on background threads. The batch of step s is a
+// pure function of (seed, s), so a resumed run sees exactly the batches of an unbroken one.
+#include <torch/torch.h>
+
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "teacher/dataset.h"
+
+namespace gh::model {
+
+struct TrainBatch {
+  long step = 0;
+  std::vector<int> entries;  // dataset entry indices
+  torch::Tensor z;           // [B,512] latents of the teacher subjects
+  torch::Tensor labels;      // [B,25] camera labels
+  torch::Tensor rgb;         // [B,3,R,R] in [0,1] on white
+  torch::Tensor mask;        // [B,1,R,R] in [0,1]
+  torch::Tensor seg;         // [B,R,R] int64 labels 0 / 1 face / 2 hair
+};
+
+// Decodes entry `index` at `resolution` (the dataset resolution divided by an integer factor:
+// box filter for RGB and mask, the centre sample for labels). Throws InputError naming the file.
+void LoadEntry(const Dataset& dataset, int index, int resolution, torch::Tensor* rgb,
+               torch::Tensor* mask, torch::Tensor* seg);
+
+// The dataset entries of step `step` (uniform with replacement).
+std::vector<int> BatchEntries(uint64_t seed, long step, int batch, int num_entries);
+
+class BatchLoader {
+ public:
+  // Batches for steps first_step, first_step + 1, ... decoded by `threads` workers, at most
+  // `prefetch` ahead. Decoded images are cached in memory (every entry is decoded once).
+  BatchLoader(const Dataset& dataset, int resolution, int batch, uint64_t seed, long first_step,
+              int threads, int prefetch);
+  ~BatchLoader();
+  BatchLoader(const BatchLoader&) = delete;
+  BatchLoader& operator=(const BatchLoader&) = delete;
+  TrainBatch Next();  // rethrows a worker's error
+
+ private:
+  void Work();
+  TrainBatch Assemble(long step);
+  const Dataset& dataset_;
+  int resolution_, batch_, prefetch_;
+  uint64_t seed_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  long next_to_make_, next_to_take_;
+  std::map<long, TrainBatch> ready_;
+  std::vector<torch::Tensor> cache_rgb_, cache_mask_, cache_seg_;
+  std::vector<char> cached_;
+  std::exception_ptr error_;
+  bool stop_ = false;
+  std::vector<std::thread> workers_;
+};
+
+}  // namespace gh::model

@@ -1,0 +1,62 @@
+#include "model/losses.h"
+
+#include "base/camera.h"
+
+namespace gh::model {
+
+using torch::indexing::Slice;
+
+torch::Tensor ScaleRangePenalty(const torch::Tensor& scales_world, double scale_min_mm,
+                                double scale_max_mm) {
+  auto s = scales_world / kWorldUnitsPerMm;
+  auto below = 10.0 * (scale_min_mm - s).clamp_min(0.0);
+  auto above = (s - scale_max_mm).clamp_min(0.0).square();
+  return (below + above).mean();
+}
+
+torch::Tensor OffsetNormMm(const torch::Tensor& offsets_world) {
+  // sqrt with a floor: the norm's gradient is undefined at the zero offsets we start from.
+  return ((offsets_world / kWorldUnitsPerMm).square().sum(-1) + 1e-8).sqrt().mean();
+}
+
+torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tensor& labels) {
+  auto p = seg_probs.gather(1, labels.unsqueeze(1)).squeeze(1);
+  return -torch::log(p.clamp_min(1e-6)).mean();
+}
+
+torch::Tensor UvTotalVariation(const torch::Tensor& uv, const torch::Tensor& mask,
+                               const torch::Tensor& seg_probs) {
+  torch::Tensor valid, label;
+  {
+    torch::NoGradGuard no_grad;
+    valid = mask.squeeze(1) > 0.05;
+    label = seg_probs.argmax(1);
+  }
+  auto pair_term = [&](int dim) {
+    const int64_t n = uv.size(dim + 1);
+    auto a = uv.narrow(dim + 1, 0, n - 1), b = uv.narrow(dim + 1, 1, n - 1);
+    auto keep = valid.narrow(dim, 0, n - 1) & valid.narrow(dim, 1, n - 1) &
+                (label.narrow(dim, 0, n - 1) == label.narrow(dim, 1, n - 1));
+    auto weight = keep.unsqueeze(1).to(uv.scalar_type());
+    return ((a - b).abs() * weight).sum() / (2.0 * weight.sum()).clamp_min(1.0);
+  };
+  return pair_term(2) + pair_term(1);  // along x (width) and along y (height)
+}
+
+torch::Tensor Psnr(const torch::Tensor& a, const torch::Tensor& b) {
+  auto mse = (a - b).square().flatten(1).mean(1).clamp_min(1e-10);
+  return -10.0 * torch::log10(mse);
+}
+
+torch::Tensor MaskIou(const torch::Tensor& a, const torch::Tensor& b) {
+  auto fa = a.flatten(1), fb = b.flatten(1);
+  auto inter = (fa & fb).sum(1).to(torch::kDouble);
+  auto uni = (fa | fb).sum(1).to(torch::kDouble);
+  return torch::where(uni > 0, inter / uni.clamp_min(1.0), torch::ones_like(uni));
+}
+
+torch::Tensor SegMiou(const torch::Tensor& labels_a, const torch::Tensor& labels_b) {
+  return 0.5 * (MaskIou(labels_a == 1, labels_b == 1) + MaskIou(labels_a == 2, labels_b == 2));
+}
+
+}  // namespace gh::model

@@ -1,0 +1,28 @@
+#pragma once
+// The 3DGH training objective's terms (paper sec. 3.3) and image metrics.
+#include <torch/torch.h>
+
+namespace gh::model {
+
+// 10 |s - s_min| below s_min plus (s - s_max)^2 above s_max, per axis, in mm; mean over Gaussians
+// and axes (the mean keeps the weight independent of the texture size).
+torch::Tensor ScaleRangePenalty(const torch::Tensor& scales_world, double scale_min_mm,
+                                double scale_max_mm);
+// Mean over Gaussians of ||dp||_2 in mm.
+torch::Tensor OffsetNormMm(const torch::Tensor& offsets_world);
+// Cross-entropy of rendered class probabilities seg [B,3,H,W] against labels [B,H,W] (int64).
+torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tensor& labels);
+// GGHead's uv total variation: mean |d uv| over horizontal and vertical pixel pairs where both
+// pixels are covered (mask > 0.05) and show the same branch (argmax of seg), so the jump between
+// the two UV layouts at the hair line is not penalised.
+torch::Tensor UvTotalVariation(const torch::Tensor& uv, const torch::Tensor& mask,
+                               const torch::Tensor& seg_probs);
+
+// Metrics on batches: PSNR (dB) of images in [0,1] per sample [B]; IoU of binary masks per sample;
+// mean IoU over the face and hair classes of label maps per sample (a class absent from both
+// images counts as IoU 1).
+torch::Tensor Psnr(const torch::Tensor& a, const torch::Tensor& b);
+torch::Tensor MaskIou(const torch::Tensor& a, const torch::Tensor& b);
+torch::Tensor SegMiou(const torch::Tensor& labels_a, const torch::Tensor& labels_b);
+
+}  // namespace gh::model

@@ -1,0 +1,187 @@
+// Training: a tiny run overfits one subject, resume equals an unbroken run, bad inputs refused.
+#include "model/train.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "base/error.h"
+#include "fixture.h"
+#include "test_util.h"
+
+namespace gh::model {
+namespace {
+
+std::vector<Json> ReadStats(const fs::path& path) {
+  std::ifstream in(path);
+  std::vector<Json> lines;
+  std::string line;
+  while (std::getline(in, line)) lines.push_back(Json::parse(line));
+  return lines;
+}
+
+// One set of inputs for the whole suite (the teacher renders are the slow part).
+class TrainTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir();
+    test::WriteTestInputs(dir_->path() / "one", 1, 2, 32);
+    test::WriteTestInputs(dir_->path() / "two", 2, 2, 32);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static test::TempDir* dir_;
+};
+test::TempDir* TrainTest::dir_ = nullptr;
+
+TEST_F(TrainTest, TinyRunOverfitsOneSubject) {
+  TrainOptions o = test::TinyTrainOptions(dir_->path() / "one", (dir_->path() / "fit").string());
+  o.adversarial = false;  // reconstruction only: the loss has to fall steadily
+  o.threads = 2;
+  o.batch = 2;
+  o.total_kimg = 0.6;  // 300 steps
+  o.kimg_per_tick = 0.04;
+  o.snapshot_ticks = 1000;
+  o.face_drop_prob = 0.0;
+  const TrainSummary s = RunTrain(o);
+  const auto stats = ReadStats(fs::path(o.out) / "stats.jsonl");
+  ASSERT_GE(stats.size(), 5u);
+  const double first = stats.front()["G/rgb"], last = stats.back()["G/rgb"];
+  EXPECT_LT(last, first / 3.0) << "RGB L1 from " << first << " to " << last;
+  const double mask_first = stats.front()["G/mask"], mask_last = stats.back()["G/mask"];
+  EXPECT_LT(mask_last, mask_first / 2.0);
+  EXPECT_TRUE(fs::exists(s.last_snapshot));
+  EXPECT_TRUE(fs::exists(fs::path(o.out) / "reals.png"));
+  EXPECT_TRUE(fs::exists(fs::path(o.out) / "training_options.json"));
+  // Every loss term and the bookkeeping are in the stats.
+  for (const char* key : {"G/rgb", "G/mask", "G/seg", "G/seg_mesh", "G/pos", "G/scale", "G/uv",
+                          "kimg", "sec_per_kimg", "peak_rss_mb"}) {
+    EXPECT_TRUE(stats.back().contains(key)) << key;
+  }
+  // The snapshot loads into a generator that renders the subject.
+  Generator g = LoadGenerator(s.last_snapshot);
+  EXPECT_EQ(g->config().texture_res, 16);
+}
+
+TEST_F(TrainTest, ResumeGivesTheSameStepsAsAnUnbrokenRun) {
+  TrainOptions o = test::TinyTrainOptions(dir_->path() / "two", (dir_->path() / "a").string());
+  o.total_kimg = 0.012;  // 6 steps of 2, R1 every 2nd step, adversarial on
+  o.kimg_per_tick = 0.006;
+  o.snapshot_ticks = 1;
+  RunTrain(o);
+  TrainOptions b = o;
+  b.out = (dir_->path() / "b").string();
+  b.total_kimg = 0.006;  // 3 steps, snapshot, then resume to 6
+  RunTrain(b);
+  b.total_kimg = 0.012;
+  b.resume = true;
+  const TrainSummary sb = RunTrain(b);
+  Generator ga = LoadGenerator(FindLatestSnapshot(o.out));
+  Generator gb = LoadGenerator(sb.last_snapshot);
+  auto pa = ga->named_parameters();
+  for (auto& p : gb->named_parameters()) {
+    EXPECT_TRUE(torch::equal(p.value(), pa[p.key()])) << p.key();
+  }
+  // A run folder with a run in it is not overwritten by accident.
+  TrainOptions again = o;
+  EXPECT_THROW(RunTrain(again), InputError);
+}
+
+TEST_F(TrainTest, BadInputsAreRefused) {
+  const fs::path root = dir_->path() / "two";
+  TrainOptions o = test::TinyTrainOptions(root, (dir_->path() / "bad").string());
+  o.total_kimg = 0.002;
+  {
+    TrainOptions m = o;
+    m.data = (dir_->path() / "missing").string();
+    EXPECT_THROW(RunTrain(m), InputError);
+  }
+  {
+    // A PCA whose topology differs from the hair template.
+    const fs::path other = dir_->path() / "other_pca";
+    WriteHairPca(other.string(),
+                 test::TestHairPca(test::Ellipsoid({0, 0, 0}, {0.2, 0.3, 0.25}, 20, 10, 0.7)));
+    TrainOptions m = o;
+    m.pca = other.string();
+    EXPECT_THROW(RunTrain(m), InputError);
+  }
+  {
+    // Templates folder without its manifest.
+    const fs::path t = dir_->path() / "templates_nomanifest";
+    fs::create_directories(t);
+    fs::copy(root / "templates" / "face.obj", t / "face.obj");
+    fs::copy(root / "templates" / "hair.obj", t / "hair.obj");
+    TrainOptions m = o;
+    m.templates = t.string();
+    EXPECT_THROW(RunTrain(m), InputError);
+  }
+  {
+    // A dataset whose image is corrupt.
+    const fs::path d = dir_->path() / "corrupt";
+    fs::copy(root / "data", d, fs::copy_options::recursive);
+    std::ofstream(d / "images" / "000000.png") << "not a png";
+    TrainOptions m = o;
+    m.data = d.string();
+    m.out = (dir_->path() / "bad_corrupt").string();
+    EXPECT_THROW(RunTrain(m), InputError);
+  }
+  {
+    TrainOptions m = o;
+    m.resume = true;
+    m.out = (dir_->path() / "nothing_to_resume").string();
+    EXPECT_THROW(RunTrain(m), InputError);
+  }
+}
+
+TEST(TrainOptionsCheck, NamesTheBadField) {
+  TrainOptions o;
+  o.data = "d";
+  o.templates = "t";
+  o.pca = "p";
+  o.out = "o";
+  EXPECT_NO_THROW(o.Check());
+  auto expect_field = [](TrainOptions bad, const std::string& field) {
+    try {
+      bad.Check();
+      ADD_FAILURE() << "accepted bad " << field;
+    } catch (const OptionError& e) {
+      EXPECT_EQ(e.field(), field);
+    }
+  };
+  TrainOptions b = o;
+  b.texture_res = 48;
+  expect_field(b, "texture_res");
+  b = o;
+  b.batch = 0;
+  expect_field(b, "batch");
+  b = o;
+  b.device = "tpu";
+  expect_field(b, "device");
+  b = o;
+  b.attention_tokens = 7;
+  expect_field(b, "attention_tokens");
+  b = o;
+  b.data = "";
+  expect_field(b, "data");
+  b = o;
+  b.device = "cuda";
+  b.data = "d";
+  EXPECT_THROW(RunTrain(b), OptionError);  // CPU-only kernels say so
+}
+
+TEST(TrainProfiles, ShippedProfilesParseAndCheck) {
+  for (const char* name : {"quick", "cpu", "paper"}) {
+    const std::string path = std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json";
+    Json j = ReadJson(path);
+    TrainOptions o = j.get<TrainOptions>();
+    o.data = "d";
+    o.templates = "t";
+    o.pca = "p";
+    o.out = "o";
+    EXPECT_NO_THROW(o.Check()) << name;
+    EXPECT_EQ(o.profile, name);
+  }
+  EXPECT_THROW(FindTrainProfile("no-such-profile"), OptionError);
+}
+
+}  // namespace
+}  // namespace gh::model
