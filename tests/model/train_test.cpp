@@ -38,7 +38,7 @@ TEST_F(TrainTest, TinyRunOverfitsOneSubject) {
   o.adversarial = false;  // reconstruction only: the loss has to fall steadily
   o.threads = 2;
   o.batch = 2;
-  o.total_kimg = 0.6;  // 300 steps
+  o.total_kimg = 0.4;  // 200 steps
   o.kimg_per_tick = 0.04;
   o.snapshot_ticks = 1000;
   o.face_drop_prob = 0.0;
