@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <random>
 
 #include "base/camera.h"
@@ -33,7 +34,7 @@ int main(int argc, char** argv) {
       c.count, c.length_vs_jaw, c.length_vs_brow, c.length_vs_masculinity, corr_timer.Seconds());
   gh::PoseSamplerOptions sampler;
   for (int res : {128, 512}) {
-    double bake = 0.0, render = 0.0;
+    double bake = 0.0, render = 0.0, render_cpu = 0.0;
     int images = 0;
     for (int s = 0; s < subjects; ++s) {
       gh::Timer t;
@@ -43,8 +44,10 @@ int main(int argc, char** argv) {
       for (int v = 0; v < views; ++v) {
         const gh::Pose pose = gh::SamplePose(sampler, rng);
         gh::Timer r;
+        const std::clock_t c0 = std::clock();
         const gh::TeacherRender out =
             teacher.Render(gh::OrbitCamera(pose.yaw_deg, pose.pitch_deg), res, res);
+        render_cpu += static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
         render += r.Seconds();
         ++images;
         if (out.rgb.empty()) return 1;
@@ -55,6 +58,10 @@ int main(int argc, char** argv) {
         "views: %.2f images/s\n",
         res, res, render / images, images / render, bake / subjects, views,
         images / (render + bake));
+    // On a shared machine wall time includes waiting; CPU time says what the cores would do alone.
+    std::printf("%dx%d: %.3f CPU-seconds per image -> %.2f images/s on %d idle cores\n", res, res,
+                render_cpu / images, omp_get_max_threads() * images / render_cpu,
+                omp_get_max_threads());
   }
   return 0;
 }
