@@ -1,5 +1,11 @@
 // Splatting kernels: EWA projection, depth sort, tile binning, front-to-back compositing and their
 // hand-written backward passes. Layout and thresholds follow gsplat (../shared/notes/splatting.md).
+// GCC if-converts the float selects of the pixel loops (and so vectorises them) only when it may
+// assume no traps, no NaNs and no signed zeros; otherwise the scalar fallback runs, ~10x slower.
+// Inputs must therefore be finite (a NaN Gaussian renders unpredictably rather than as nothing).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("no-trapping-math", "no-signed-zeros", "finite-math-only")
+#endif
 #include "splat/kernel.h"
 
 #include <omp.h>
@@ -11,6 +17,7 @@
 #include <vector>
 
 #include "base/error.h"
+#include "splat/fast_exp.h"
 
 namespace gh::splat {
 namespace {
@@ -29,6 +36,17 @@ template <typename T>
 using Mat23 = Eigen::Matrix<T, 2, 3>;
 
 int NumThreads() { return std::max(1, at::get_num_threads()); }
+
+// std::min / std::max come from headers compiled before the optimize pragma above, and GCC does not
+// inline across differing options: local versions keep the pixel loops call-free (and vectorised).
+template <typename T>
+inline T Min(T a, T b) {
+  return b < a ? b : a;
+}
+template <typename T>
+inline T Max(T a, T b) {
+  return a < b ? b : a;
+}
 
 // One image's camera in pixels, with gsplat's clamp of the projected direction to the field of view
 // plus 30% (keeps the Jacobian of Gaussians far outside the image bounded).
@@ -116,8 +134,8 @@ bool ProjectCore(const PixelCamera<T>& cam, const T* mean, const T* quat, const 
   p->cov_cam = m_cam * m_cam.transpose();
   const T x_over_z = p->mean_cam.x() / z;
   const T y_over_z = p->mean_cam.y() / z;
-  p->u = std::min(cam.lim_x_pos, std::max(-cam.lim_x_neg, x_over_z));
-  p->v = std::min(cam.lim_y_pos, std::max(-cam.lim_y_neg, y_over_z));
+  p->u = Min(cam.lim_x_pos, Max(-cam.lim_x_neg, x_over_z));
+  p->v = Min(cam.lim_y_pos, Max(-cam.lim_y_neg, y_over_z));
   p->u_clamped = p->u != x_over_z;
   p->v_clamped = p->v != y_over_z;
   p->jacobian << cam.fx / z, 0, -cam.fx * p->u / z,  //
@@ -153,21 +171,21 @@ bool ProjectGaussian(const PixelCamera<T>& cam, const T* mean, const T* quat, co
   out->opacity = opacity;
   out->depth = z;
   // Beyond this many standard deviations alpha = opacity * exp(-sigma) is below 1/255.
-  const T extent =
-      std::min(T(kSplatMaxSigmas), std::sqrt(T(2) * std::log(opacity / T(kSplatMinAlpha))));
+  const T extent = Min(T(kSplatMaxSigmas), std::sqrt(T(2) * std::log(opacity / T(kSplatMinAlpha))));
   const T radius_x = extent * std::sqrt(p.cov_a);
   const T radius_y = extent * std::sqrt(p.cov_c);
-  // Pixel j's centre is j + 0.5; one pixel of slack on each side keeps rounding from clipping.
-  const T col0 = std::floor(out->mean_x - radius_x - T(0.5)) - 1;
-  const T col1 = std::ceil(out->mean_x + radius_x - T(0.5)) + 1;
-  const T row0 = std::floor(out->mean_y - radius_y - T(0.5)) - 1;
-  const T row1 = std::ceil(out->mean_y + radius_y - T(0.5)) + 1;
+  // Pixels whose centre j + 0.5 lies within the extent, with 0.01 px of slack for rounding.
+  const T slack = T(0.01);
+  const T col0 = std::ceil(out->mean_x - radius_x - T(0.5) - slack);
+  const T col1 = std::floor(out->mean_x + radius_x - T(0.5) + slack);
+  const T row0 = std::ceil(out->mean_y - radius_y - T(0.5) - slack);
+  const T row1 = std::floor(out->mean_y + radius_y - T(0.5) + slack);
   const int width = settings.width, height = settings.height;
   if (!(col1 >= 0 && row1 >= 0 && col0 <= width - 1 && row0 <= height - 1)) return false;
-  out->tile_x0 = static_cast<int32_t>(std::max(T(0), col0)) / kTile;
-  out->tile_y0 = static_cast<int32_t>(std::max(T(0), row0)) / kTile;
-  out->tile_x1 = static_cast<int32_t>(std::min(T(width - 1), col1)) / kTile;
-  out->tile_y1 = static_cast<int32_t>(std::min(T(height - 1), row1)) / kTile;
+  out->tile_x0 = static_cast<int32_t>(Max(T(0), col0)) / kTile;
+  out->tile_y0 = static_cast<int32_t>(Max(T(0), row0)) / kTile;
+  out->tile_x1 = static_cast<int32_t>(Min(T(width - 1), col1)) / kTile;
+  out->tile_y1 = static_cast<int32_t>(Min(T(height - 1), row1)) / kTile;
   return true;
 }
 
@@ -399,13 +417,12 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
 
 #pragma omp parallel num_threads(threads)
   {
-    std::vector<T> scratch(size_t(channels_ext) * kTilePixels + 5 * kTilePixels);
-    T* __restrict acc = scratch.data();
-    T* __restrict px = acc + size_t(channels_ext) * kTilePixels;
-    T* __restrict py = px + kTilePixels;
-    T* __restrict trans = py + kTilePixels;
-    T* __restrict active = trans + kTilePixels;
-    T* __restrict weight = active + kTilePixels;
+    // Per-pixel state in fixed-size local arrays: the compiler then knows they do not alias and
+    // runs the vectorised loops (with pointers into one buffer it took the scalar fallback).
+    std::vector<T> acc_buffer(size_t(channels_ext) * kTilePixels);
+    T* acc = acc_buffer.data();
+    alignas(64) T px[kTilePixels], py[kTilePixels], trans[kTilePixels], active[kTilePixels],
+        weight[kTilePixels];
     alignas(64) int32_t last[kTilePixels];
 
 #pragma omp for schedule(dynamic)
@@ -433,7 +450,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
         for (int p = 0; p < kTilePixels; ++p) {
           const T dx = mx - px[p], dy = my - py[p];
           const T sigma = T(0.5) * (ca * dx * dx + cc * dy * dy) + cb * dx * dy;
-          const T alpha = std::min(T(kSplatMaxAlpha), op * ExpNonPositive(-sigma));
+          const T alpha = Min(T(kSplatMaxAlpha), op * ExpNonPositive(-sigma));
           const bool valid = (active[p] != T(0)) & (sigma >= T(0)) & (alpha >= T(kSplatMinAlpha));
           const T next = trans[p] * (T(1) - alpha);
           const bool stop = valid & (next <= T(kSplatMinTransmittance));
@@ -448,7 +465,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
           const T* fe = feats + channels_ext * int64_t(list[k]);
           for (int c = 0; c < channels_ext; ++c) {
             const T f = fe[c];
-            T* __restrict ac = acc + size_t(c) * kTilePixels;
+            T* ac = acc + size_t(c) * kTilePixels;
 #pragma omp simd
             for (int p = 0; p < kTilePixels; ++p) ac[p] += weight[p] * f;
           }
@@ -525,18 +542,14 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
   {
     std::vector<T>& grads = thread_grads[omp_get_thread_num()];
     grads.assign(size_t(num_visible * stride), T(0));
-    std::vector<T> scratch(size_t(channels_ext) * kTilePixels + 9 * kTilePixels);
-    T* __restrict g_pix = scratch.data();  // [channels_ext][64] dL/d(feature), depth last
-    T* __restrict px = g_pix + size_t(channels_ext) * kTilePixels;
-    T* __restrict py = px + kTilePixels;
-    T* __restrict trans = py + kTilePixels;  // transmittance after the current Gaussian
-    T* __restrict final_t = trans + kTilePixels;
-    T* __restrict g_a = final_t + kTilePixels;  // dL/d(alpha output)
-    T* __restrict behind = g_a + kTilePixels;   // sum_c dL/dC_c * (colour behind, background in)
-    T* __restrict weight = behind + kTilePixels;
-    T* __restrict f_dot_g = weight + kTilePixels;
-    T* __restrict spare = f_dot_g + kTilePixels;
-    (void)spare;
+    std::vector<T> g_buffer(size_t(channels_ext) * kTilePixels);
+    T* g_pix = g_buffer.data();  // [channels_ext][64] dL/d(feature), the depth channel last
+    alignas(64) T px[kTilePixels], py[kTilePixels];
+    alignas(64) T trans[kTilePixels];    // transmittance after the current Gaussian
+    alignas(64) T final_t[kTilePixels];  // transmittance after the last one
+    alignas(64) T g_a[kTilePixels];      // dL/d(alpha output)
+    alignas(64) T behind[kTilePixels];   // sum_c dL/dC_c * (colour behind, background included)
+    alignas(64) T weight[kTilePixels], f_dot_g[kTilePixels];
     alignas(64) int32_t last[kTilePixels];
 
 #pragma omp for schedule(dynamic)
@@ -569,7 +582,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
           g_a[p] = behind[p] = 0;
           last[p] = -1;
         }
-        max_last = std::max(max_last, last[p]);
+        max_last = Max(max_last, last[p]);
       }
       const int32_t* list = tile_lists + tile_offsets[job];
       for (int32_t k = max_last; k >= 0; --k) {
@@ -581,7 +594,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
         for (int p = 0; p < kTilePixels; ++p) f_dot_g[p] = 0;
         for (int c = 0; c < channels_ext; ++c) {
           const T f = fe[c];
-          const T* __restrict gc = g_pix + size_t(c) * kTilePixels;
+          const T* gc = g_pix + size_t(c) * kTilePixels;
 #pragma omp simd
           for (int p = 0; p < kTilePixels; ++p) f_dot_g[p] += f * gc[p];
         }
@@ -593,7 +606,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
           const T sigma = T(0.5) * (ca * dx * dx + cc * dy * dy) + cb * dx * dy;
           const T e = ExpNonPositive(-sigma);
           const T raw = op * e;
-          const T alpha = std::min(T(kSplatMaxAlpha), raw);
+          const T alpha = Min(T(kSplatMaxAlpha), raw);
           const bool valid = (k <= last[p]) & (sigma >= T(0)) & (alpha >= T(kSplatMinAlpha));
           const T inv = T(1) / (T(1) - alpha);
           const T before = trans[p] * inv;  // transmittance in front of this Gaussian
@@ -613,7 +626,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
           any |= static_cast<int>(valid);
         }
         if (!any) continue;
-        T* __restrict gr = grads.data() + stride * id;
+        T* gr = grads.data() + stride * id;
         gr[0] += s_mx;
         gr[1] += s_my;
         gr[2] += s_a;
@@ -621,7 +634,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
         gr[4] += s_c;
         gr[5] += s_o;
         for (int c = 0; c < channels_ext; ++c) {
-          const T* __restrict gc = g_pix + size_t(c) * kTilePixels;
+          const T* gc = g_pix + size_t(c) * kTilePixels;
           T s = 0;
 #pragma omp simd reduction(+ : s)
           for (int p = 0; p < kTilePixels; ++p) s += weight[p] * gc[p];

@@ -4,6 +4,7 @@
 // finite-difference gradient checks are meaningful. Every tensor here is a contiguous CPU tensor.
 #include <torch/torch.h>
 
+#include "splat/fast_exp.h"
 #include "splat/render.h"
 
 namespace gh::splat {
@@ -42,41 +43,5 @@ ForwardResult Forward(const Inputs& in, const RasterSettings& settings);
 Gradients Backward(const Inputs& in, const RasterSettings& settings, const ForwardState& state,
                    const torch::Tensor& grad_features, const torch::Tensor& grad_alpha,
                    const torch::Tensor& grad_depth_sum);
-
-// exp(x) for x <= 0 (clamped below at -87), branch-free so that the pixel loops vectorise; relative
-// error below 2e-7. The double version is std::exp.
-inline float ExpNonPositive(float x);
-inline double ExpNonPositive(double x);
-
-}  // namespace gh::splat
-
-#include <cmath>
-#include <cstdint>
-#include <cstring>
-
-namespace gh::splat {
-
-inline float ExpNonPositive(float x) {
-  x = x < -87.0f ? -87.0f : (x > 0.0f ? 0.0f : x);
-  // x = n ln2 + r with |r| <= ln2 / 2 (Cody-Waite split of ln2), exp(r) by Cephes' polynomial.
-  const float t = x * 1.44269504088896341f - 0.5f;
-  const int n = static_cast<int>(t);  // truncation of a negative number: ceil(t), nearest to x/ln2
-  const float fn = static_cast<float>(n);
-  float r = x - fn * 0.693359375f;
-  r = r - fn * -2.12194440e-4f;
-  float p = 1.9875691500e-4f;
-  p = p * r + 1.3981999507e-3f;
-  p = p * r + 8.3334519073e-3f;
-  p = p * r + 4.1665795894e-2f;
-  p = p * r + 1.6666665459e-1f;
-  p = p * r + 5.0000001201e-1f;
-  const float e = p * r * r + r + 1.0f;
-  const int32_t bits = (n + 127) << 23;
-  float scale;
-  std::memcpy(&scale, &bits, sizeof(scale));
-  return e * scale;
-}
-
-inline double ExpNonPositive(double x) { return std::exp(x > 0.0 ? 0.0 : x); }
 
 }  // namespace gh::splat

@@ -189,7 +189,8 @@ TEST(GaussianPly, BadFilesAndCloudsGiveClearErrors) {
   const float nan = std::nanf("");
   std::memcpy(nan_value.data() + GaussianPlyHeader(4, 0).size(), &nan, sizeof(nan));
   expect_input_error(nan_value, "not finite");
-  expect_input_error(bytes.substr(0, 40), "header ends early");
+  expect_input_error(bytes.substr(0, bytes.find("end_header")), "header ends early");
+  expect_input_error(bytes.substr(0, 40), "unexpected header line");
   EXPECT_THROW(ReadGaussianPly((dir / "missing.ply").string()), InputError);
 
   GaussianCloud uneven = RandomCloud(3, 0, 6);
