@@ -105,9 +105,9 @@ HairPca RunBuildPca(const BuildPcaOptions& options) {
       }
     }
   }
-  WriteImage((out / "shape_modes.png").string(), MakeGrid(cells, 6));
+  WriteImage((out / "modes.png").string(), MakeGrid(cells, 6));
   WriteRunRecord(out, "build-pca", Json(options));
-  LogInfo("wrote %s (pca.json, explained_variance.png, shape_modes.png) in %s", options.out.c_str(),
+  LogInfo("wrote %s (pca.json, explained_variance.png, modes.png) in %s", options.out.c_str(),
           FormatDuration(timer.Seconds()).c_str());
   return pca;
 }

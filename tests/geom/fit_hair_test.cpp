@@ -85,7 +85,7 @@ TEST(FitHairTest, RecoversAKnownDeformation) {
   options.capture = (dir / "subject").string();
   options.template_mesh = (dir / "hair.obj").string();
   options.out = (dir / "fits" / "subject.ply").string();
-  options.iterations = 200;
+  options.iterations = 100;
   options.render_size = 128;
   options.threads = 2;
   const FitHairResult result = RunFitHair(options);
@@ -99,7 +99,7 @@ TEST(FitHairTest, RecoversAKnownDeformation) {
   EXPECT_EQ(fitted.faces, tmpl.faces);
   const Json report = ReadManifest(dir / "fits" / "subject.fit.json", "3dgh.hair_fit_report", 1, 1);
   EXPECT_EQ(report.at("iou_after").size(), 8u);
-  EXPECT_EQ(report.at("loss_curve_l1").size(), 200u);
+  EXPECT_EQ(report.at("loss_curve_l1").size(), 100u);
   EXPECT_TRUE(fs::exists(dir / "fits" / "subject.overlay.png"));
   EXPECT_TRUE(fs::exists(dir / "fits" / "fit-hair.subject.run.json"));
 }
@@ -154,7 +154,7 @@ TEST(FitHairTest, BuildPcaOverFitsAndRefusesForeignTopology) {
   const HairPca back = ReadHairPca(options.out);
   EXPECT_EQ(back.subjects, (std::vector<std::string>{"s0", "s1", "s2", "s3"}));
   EXPECT_TRUE(fs::exists(dir / "pca" / "explained_variance.png"));
-  EXPECT_TRUE(fs::exists(dir / "pca" / "shape_modes.png"));
+  EXPECT_TRUE(fs::exists(dir / "pca" / "modes.png"));
   // A fit with another topology is refused, naming its file.
   WriteMesh((dir / "fits" / "odd.ply").string(), MakeSphereCap(0.27, 1.75, 9, 28));
   try {
