@@ -74,7 +74,7 @@ Json ReadJson(const fs::path& path) {
   const std::string text = ReadText(path);
   try {
     return Json::parse(text);
-  } catch (const Json::parse_error& e) {
+  } catch (const Json::exception& e) {  // parse errors and out-of-range numbers such as 1e999
     throw InputError(path.string(), std::string("not valid JSON (") + e.what() + ")");
   }
 }
