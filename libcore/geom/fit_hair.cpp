@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <set>
 
 #include "base/error.h"
@@ -156,6 +157,10 @@ void FitHairOptions::Check() const {
                   "must be >= 0");
   GH_CHECK_OPTION(identity_weight >= 0.0, "identity_weight", "must be >= 0");
   GH_CHECK_OPTION(normal_weight >= 0.0, "normal_weight", "must be >= 0");
+  GH_CHECK_OPTION(flip_weight >= 0.0 && std::isfinite(flip_weight), "flip_weight", "must be >= 0");
+  GH_CHECK_OPTION(flip_margin >= 0.0 && flip_margin <= 1.0, "flip_margin", "must be in [0, 1]");
+  GH_CHECK_OPTION(smooth_weight >= 0.0 && std::isfinite(smooth_weight), "smooth_weight",
+                  "must be >= 0");
   GH_CHECK_OPTION(threads >= 1, "threads", "must be >= 1");
   GH_CHECK_OPTION(overlay_views >= 0, "overlay_views", "must be >= 0");
   GH_CHECK_OPTION(log_every >= 1, "log_every", "must be >= 1");
@@ -288,7 +293,35 @@ FitHairResult RunFitHair(const FitHairOptions& options) {
   torch::Tensor translation =
       torch::tensor({centroid.x(), centroid.y(), centroid.z()}, torch::kFloat64).view({1, 3});
   translation.requires_grad_(true);
-  const torch::Tensor normals = VerticesTensor(FaceNormals(tmpl)).view({1, num_faces, 3, 1});
+  const Eigen::MatrixX3d template_normals = FaceNormals(tmpl);
+  const torch::Tensor normals = VerticesTensor(template_normals).view({1, num_faces, 3, 1});
+  // Flip barrier terms: template unit normals and twice the template face areas.
+  const torch::Tensor unit_normals = VerticesTensor(template_normals).unsqueeze(0);  // [1,F,3]
+  torch::Tensor twice_area = torch::empty({1, num_faces}, torch::kFloat64);
+  for (int f = 0; f < num_faces; ++f) {
+    const Eigen::Vector3d a = tmpl.vertices.row(tmpl.faces(f, 0));
+    const Eigen::Vector3d b = tmpl.vertices.row(tmpl.faces(f, 1));
+    const Eigen::Vector3d c = tmpl.vertices.row(tmpl.faces(f, 2));
+    twice_area[0][f] = (b - a).cross(c - a).norm();
+  }
+  const torch::Tensor corner0 = hair_faces.select(1, 0), corner1 = hair_faces.select(1, 1),
+                      corner2 = hair_faces.select(1, 2);
+  // Pairs of faces sharing an edge, for the Jacobian smoothness term.
+  torch::Tensor pair_a, pair_b;
+  if (options.smooth_weight > 0.0) {
+    std::map<std::pair<int, int>, int> edge_face;
+    std::vector<int64_t> a, b;
+    for (int f = 0; f < num_faces; ++f) {
+      for (int k = 0; k < 3; ++k) {
+        const int i = tmpl.faces(f, k), j = tmpl.faces(f, (k + 1) % 3);
+        const auto key = std::minmax(i, j);
+        auto [pos, fresh] = edge_face.emplace(key, f);
+        if (!fresh) a.push_back(pos->second), b.push_back(f);
+      }
+    }
+    pair_a = torch::tensor(a, torch::kInt64);
+    pair_b = torch::tensor(b, torch::kInt64);
+  }
   std::vector<torch::optim::OptimizerParamGroup> groups;
   groups.emplace_back(std::vector<torch::Tensor>{jacobians},
                       std::make_unique<torch::optim::AdamOptions>(options.lr_jacobian));
@@ -307,12 +340,28 @@ FitHairResult RunFitHair(const FitHairOptions& options) {
     torch::Tensor offset = jacobians - identity;
     torch::Tensor loss = data + options.identity_weight * offset.pow(2).mean() +
                          options.normal_weight * torch::matmul(offset, normals).pow(2).mean();
+    // The realised mesh, not J, is what may fold: J is only matched in the least-squares sense by
+    // the Poisson solve, so a barrier on J's determinant would not see flips made by the solve.
+    torch::Tensor v0 = vertices.index_select(1, corner0);
+    torch::Tensor cross = torch::cross(vertices.index_select(1, corner1) - v0,
+                                       vertices.index_select(1, corner2) - v0, -1);
+    torch::Tensor area_ratio = (cross * unit_normals).sum(-1) / twice_area;  // [1,F]
+    if (options.flip_weight > 0.0) {
+      loss =
+          loss + options.flip_weight * torch::relu(options.flip_margin - area_ratio).pow(2).mean();
+    }
+    if (options.smooth_weight > 0.0) {
+      torch::Tensor j = jacobians[0];
+      loss = loss + options.smooth_weight *
+                        (j.index_select(0, pair_a) - j.index_select(0, pair_b)).pow(2).mean();
+    }
     loss.backward();
     adam.step();
     result.loss_curve.push_back(data.item<double>());
     if ((it + 1) % options.log_every == 0 || it + 1 == options.iterations) {
-      LogInfo("iteration %d/%d: L1 %.5f, loss %.5f", it + 1, options.iterations,
-              data.item<double>(), loss.item<double>());
+      LogInfo("iteration %d/%d: L1 %.5f, loss %.5f, flipped faces %ld", it + 1, options.iterations,
+              data.item<double>(), loss.item<double>(),
+              static_cast<long>((area_ratio <= 0.0).sum().item<int64_t>()));
     }
     progress.Step();
   }

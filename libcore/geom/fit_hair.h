@@ -24,16 +24,22 @@ struct FitHairOptions {
   double lr_translation = 0.002;  // Adam learning rate on t (world units)
   double identity_weight = 0.05;  // weight of mean((J - I)^2)
   double normal_weight = 1.0;     // weight of mean(|(J - I) n|^2), the part images cannot see
-  int threads = 1;                // OpenMP threads for rendering (1 = one core per subject)
-  int overlay_views = 4;          // views in the overlay PNG
-  int log_every = 50;             // iterations between progress lines and loss-curve samples
+  // Flip barrier on the solved mesh: r = deformed face area projected on the template normal /
+  // template area (r <= 0 is a flipped face); weight of mean(max(0, flip_margin - r)^2).
+  double flip_weight = 10.0;
+  double flip_margin = 0.3;    // area ratio below which the barrier acts (dimensionless)
+  double smooth_weight = 0.0;  // weight of mean |J_a - J_b|^2 over faces sharing an edge
+  int threads = 1;             // OpenMP threads for rendering (1 = one core per subject)
+  int overlay_views = 4;       // views in the overlay PNG
+  int log_every = 50;          // iterations between progress lines and loss-curve samples
 
   void Check() const;
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(FitHairOptions, capture, template_mesh, out,
                                                 iterations, render_size, max_views, lr_jacobian,
                                                 lr_translation, identity_weight, normal_weight,
-                                                threads, overlay_views, log_every)
+                                                flip_weight, flip_margin, smooth_weight, threads,
+                                                overlay_views, log_every)
 
 // One subject's studio capture (conventions.md "Studio capture").
 struct Capture {

@@ -128,6 +128,14 @@ TEST(FitHairTest, BadCapturesAreReportedWithThePath) {
   EXPECT_THROW(RunFitHair(options), InputError);
   options.out = (dir / "fit.txt").string();
   EXPECT_THROW(options.Check(), OptionError);
+  options.out = (dir / "fit.ply").string();
+  options.flip_margin = 1.5;
+  try {
+    options.Check();
+    FAIL() << "flip_margin 1.5 accepted";
+  } catch (const OptionError& e) {
+    EXPECT_NE(std::string(e.what()).find("flip_margin"), std::string::npos) << e.what();
+  }
 }
 
 TEST(FitHairTest, BuildPcaOverFitsAndRefusesForeignTopology) {
