@@ -199,7 +199,8 @@ std::vector<HeadView> HeadRenderer::RenderViews(const model::GeneratorOutput& ou
       for (int x = 0; x < resolution; ++x) {
         const bool fg = aa[y][x] > 0.5f;
         v.seg.at(y, x) = fg ? std::max<uint8_t>(sa[y][x], 1) : 0;
-        if (fg) v.depth.at(y, x, 0) = da[y][x] / aa[y][x];
+        if (fg)
+          v.depth.at(y, x, 0) = da[y][x];  // the renderer's depth is already normalised by alpha
       }
     if (with_normals) {
       // Hair mesh normals in camera space, the face mesh as a grey occluder.

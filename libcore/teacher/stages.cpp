@@ -32,6 +32,9 @@ void CaptureOptions::Check() const {
                   "must be in (1, 20) world units (outside the head)");
   GH_CHECK_OPTION(head_mesh_res >= 16 && head_mesh_res <= 256, "head_mesh_res",
                   "must be in [16, 256]");
+  int index = 0, count = 1;
+  ParseShard(shard, &index, &count);
+  GH_CHECK_OPTION(count <= subjects, "shard", "has more shards than subjects");
 }
 
 void TeacherDatasetOptions::Check() const {
@@ -189,19 +192,45 @@ void RunCapture(const CaptureOptions& o) {
     std::snprintf(name, sizeof(name), "cam%03zu", c);
     names.push_back(name);
   }
-  LogInfo("%d subjects, %d cameras at %.2f world units, %dx%d", o.subjects, o.cameras, o.distance,
-          o.res, o.res);
-  Progress progress("capture views", static_cast<long>(o.subjects) * o.cameras);
+  int shard_index = 0, shard_count = 1, first = 0, num = 0;
+  ParseShard(o.shard, &shard_index, &shard_count);
+  ShardRange(o.subjects, shard_index, shard_count, &first, &num);
+  LogInfo("subjects %d..%d of %d (shard %d/%d), %d cameras at %.2f world units, %dx%d", first,
+          first + num - 1, o.subjects, shard_index, shard_count, o.cameras, o.distance, o.res,
+          o.res);
+  Progress progress("capture views", static_cast<long>(num) * o.cameras);
   std::vector<Image> preview_cells;
   const int preview_rows = std::min(o.subjects, 4);
   const int preview_res = std::min(o.res, 160);
+  // Folder names are global subject indices, so every shard lists the same set.
   Json subjects = Json::array();
   for (int i = 0; i < o.subjects; ++i) {
+    char folder[32];
+    std::snprintf(folder, sizeof(folder), "subject_%03d", i);
+    subjects.push_back(folder);
+  }
+  for (int i = first; i < first + num; ++i) {
     const uint32_t seed = o.seed + static_cast<uint32_t>(i);
     const ProceduralTeacher teacher(LatentFromSeed(seed));
     char folder[32];
     std::snprintf(folder, sizeof(folder), "subject_%03d", i);
     const fs::path dir = fs::path(o.out) / folder;
+    // Resumable: a subject whose manifest matches these settings was captured completely (the
+    // manifest is written last).
+    if (fs::exists(dir / "manifest.json")) {
+      try {
+        const Json done = ReadManifest(dir / "manifest.json", "3dgh.capture", 1, 1);
+        if (done.value("seed", 0u) == seed && done.value("width", 0) == o.res &&
+            done.value("cameras", Json::array()).size() == cams.size() &&
+            !(o.preview && i < preview_rows)) {
+          LogInfo("skipping %s: already captured", folder);
+          progress.Step(o.cameras);
+          continue;
+        }
+      } catch (const InputError&) {
+        // A damaged manifest: capture the subject again.
+      }
+    }
     fs::create_directories(dir / "seg");
     TeacherRenderSettings settings;
     settings.antialias = o.antialias;
@@ -224,7 +253,6 @@ void RunCapture(const CaptureOptions& o) {
     m["head_mesh"] = "head.obj";
     m["style"] = teacher.style();
     WriteJsonAtomic(dir / "manifest.json", m);
-    subjects.push_back(folder);
     if (o.preview && i < preview_rows) {
       const int picks = 6;
       for (int k = 0; k < picks; ++k) {
@@ -242,9 +270,11 @@ void RunCapture(const CaptureOptions& o) {
   set["width"] = o.res;
   set["height"] = o.res;
   WriteJsonAtomic(fs::path(o.out) / "manifest.json", set);
-  if (o.preview) WriteImage((fs::path(o.out) / "preview.png").string(), MakeGrid(preview_cells, 7));
+  if (o.preview && !preview_cells.empty()) {
+    WriteImage((fs::path(o.out) / "preview.png").string(), MakeGrid(preview_cells, 7));
+  }
   WriteRunRecord(o.out, "make-dataset-capture", Json(o));
-  LogInfo("wrote %d subjects to %s in %s", o.subjects, o.out.c_str(),
+  LogInfo("wrote %d subjects to %s in %s", num, o.out.c_str(),
           FormatDuration(timer.Seconds()).c_str());
 }
 

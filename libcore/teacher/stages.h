@@ -28,10 +28,11 @@ struct CaptureOptions {
   int head_mesh_res = 112;          // grid cells per side for meshing head.obj
   bool antialias = true;            // supersample label edges
   bool preview = true;              // write preview.png
+  std::string shard;                // "I/N": capture only shard I of N (contiguous subject ranges)
   void Check() const;
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(CaptureOptions, out, subjects, cameras, res, seed,
-                                                distance, head_mesh_res, antialias, preview)
+                                                distance, head_mesh_res, antialias, preview, shard)
 void RunCapture(const CaptureOptions& options);
 
 // `make-dataset teacher`: the GAN's training set in the EG3D layout (conventions.md).

@@ -53,6 +53,7 @@ int main(int argc, char** argv) {
   Opt(capture, "head_mesh_res", c.head_mesh_res, "grid cells per side for head.obj");
   Flag(capture, "antialias", c.antialias, "supersample label edges");
   Flag(capture, "preview", c.preview, "write preview.png");
+  Opt(capture, "shard", c.shard, "I/N: capture only shard I of N (contiguous subject ranges)");
 
   CLI::App* teacher = app.add_subcommand("teacher", "the GAN's training set (EG3D layout)");
   auto* sd = AddStage<gh::TeacherDatasetOptions>(teacher, stages, gh::RunTeacherDataset);

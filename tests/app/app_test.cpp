@@ -1,0 +1,282 @@
+// render and swap on a tiny trained generator: outputs, exports, swaps and metrics.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "app/head_renderer.h"
+#include "app/stages.h"
+#include "base/error.h"
+#include "base/fileio.h"
+#include "base/image.h"
+#include "model/fixture.h"
+#include "model/train.h"
+#include "splat/ply.h"
+#include "splat/render.h"
+#include "test_util.h"
+
+namespace gh {
+namespace {
+
+namespace fs = std::filesystem;
+
+// One tiny training run shared by every test of this file (a few steps: a real snapshot).
+class AppTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new fs::path(fs::temp_directory_path() / ("gh_app_test_" + std::to_string(::getpid())));
+    fs::remove_all(*root_);
+    test::WriteTestInputs(*root_, 2, 2, 32);
+    model::TrainOptions o = test::TinyTrainOptions(*root_, (*root_ / "run").string());
+    o.total_kimg = 0.006;  // three steps of batch 2
+    o.kimg_per_tick = 0.002;
+    o.snapshot_ticks = 100;
+    model::RunTrain(o);
+    snapshot_ = new std::string(model::FindLatestSnapshot((*root_ / "run").string()));
+  }
+  static void TearDownTestSuite() {
+    if (!std::getenv("GH_KEEP_TEST_DIRS")) fs::remove_all(*root_);
+    delete root_;
+    delete snapshot_;
+  }
+  static RenderOptions Render(const fs::path& out) {
+    RenderOptions o;
+    o.network = (*root_ / "run").string();
+    o.seeds = "3,5";
+    o.yaws = "0,180";
+    o.res = 40;
+    o.out = out.string();
+    o.threads = 1;
+    return o;
+  }
+  static fs::path* root_;
+  static std::string* snapshot_;
+};
+fs::path* AppTest::root_ = nullptr;
+std::string* AppTest::snapshot_ = nullptr;
+
+TEST_F(AppTest, RenderWritesEveryOutputWithTheRightSizesAndRanges) {
+  ASSERT_FALSE(snapshot_->empty());
+  test::TempDir dir;
+  RenderOptions o = Render(dir.path());
+  o.ply = true;
+  o.mesh = true;
+  o.turntable = 3;
+  RunRender(o);
+  for (const char* seed : {"seed0003", "seed0005"}) {
+    const fs::path s = dir.path() / seed;
+    for (const char* yaw : {"yaw+000", "yaw+180"}) {
+      const std::string p = (s / yaw).string();
+      const Image rgb = ReadImage(p + "_rgb.png");
+      EXPECT_EQ(rgb.width, 40);
+      EXPECT_EQ(rgb.height, 40);
+      EXPECT_EQ(rgb.channels, 3);
+      const LabelImage labels = ReadLabelImage(p + "_labels.png");
+      const Image alpha = ReadImage(p + "_alpha.png");
+      const Image depth = ReadImage(p + "_depth.exr");
+      int foreground = 0;
+      for (size_t i = 0; i < labels.data.size(); ++i) {
+        EXPECT_LE(labels.data[i], 2);
+        // Labels and depth are set exactly where alpha passes one half.
+        const bool fg = labels.data[i] > 0;
+        foreground += fg;
+        EXPECT_EQ(fg, depth.data[i] > 0);
+        if (fg) {
+          EXPECT_GT(alpha.data[i], 0.49f);
+          // The head lies within the unit cube around the origin, 2.7 from the camera.
+          EXPECT_GT(depth.data[i], 2.7f - 0.9f);
+          EXPECT_LT(depth.data[i], 2.7f + 0.9f);
+        }
+      }
+      EXPECT_GT(foreground, 40);  // a head covers part of the image
+      EXPECT_TRUE(fs::exists(p + "_normals.png"));
+      EXPECT_TRUE(fs::exists(p + "_seg.png"));
+    }
+    for (const char* f : {"gaussians_all.ply", "gaussians_hair.ply", "gaussians_face.ply",
+                          "hair_mesh.obj", "face_mesh.obj", "turntable/frame_0002.png"}) {
+      EXPECT_TRUE(fs::exists(s / f)) << f;
+    }
+    const GaussianCloud all = ReadGaussianPly((s / "gaussians_all.ply").string());
+    const GaussianCloud hair = ReadGaussianPly((s / "gaussians_hair.ply").string());
+    const GaussianCloud face = ReadGaussianPly((s / "gaussians_face.ply").string());
+    EXPECT_EQ(all.size(), hair.size() + face.size());
+    const TriMesh hair_mesh = ReadMesh((s / "hair_mesh.obj").string());
+    EXPECT_EQ(TopologyHash(hair_mesh), TopologyHash(test::TestHairTemplate()));
+  }
+  const Image sheet = ReadImage((dir.path() / "contact_sheet.png").string());
+  EXPECT_GT(sheet.width, 2 * 40);
+  EXPECT_TRUE(fs::exists(dir.path() / "render.run.json"));
+}
+
+TEST_F(AppTest, ExportedPlyRendersBackToTheSameImage) {
+  test::TempDir dir;
+  RenderOptions o = Render(dir.path());
+  o.seeds = "3";
+  o.yaws = "30";
+  o.ply = true;
+  RunRender(o);
+  const GaussianCloud cloud = ReadGaussianPly((dir.path() / "seed0003/gaussians_all.ply").string());
+  const int64_t n = static_cast<int64_t>(cloud.size());
+  auto t = [&](const std::vector<float>& v, std::vector<int64_t> shape) {
+    return torch::from_blob(const_cast<float*>(v.data()), shape, torch::kFloat32).clone();
+  };
+  const Camera cam = OrbitCamera(30, 0);
+  torch::Tensor w2c = torch::empty({1, 4, 4}), k = torch::empty({1, 3, 3});
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) w2c[0][r][c] = cam.world_from_cam(r, c);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) k[0][r][c] = cam.k_norm(r, c);
+  RasterSettings settings;
+  settings.width = settings.height = 40;
+  auto r = RenderGaussians(t(cloud.means, {1, n, 3}), t(cloud.quats, {1, n, 4}),
+                           t(cloud.scales, {1, n, 3}), t(cloud.opacities, {1, n}),
+                           t(cloud.rgb, {1, n, 3}), w2c, k, torch::ones({1, 3}), settings);
+  const Image rendered = ReadImage((dir.path() / "seed0003/yaw+030_rgb.png").string());
+  torch::Tensor back = r.features[0].clamp(0, 1);
+  double max_err = 0;
+  for (int y = 0; y < 40; ++y)
+    for (int x = 0; x < 40; ++x)
+      for (int c = 0; c < 3; ++c)
+        max_err = std::max(max_err, std::abs(back[y][x][c].item<double>() - rendered.at(y, x, c)));
+  EXPECT_LT(max_err, 2.0 / 255.0);  // 8-bit rounding of the PNG and float rounding of the .ply
+}
+
+TEST_F(AppTest, SwapWithTheSameSeedEqualsRenderAndCfgChangesOnlyTheHair) {
+  test::TempDir dir;
+  RenderOptions r = Render(dir / "render");
+  r.seeds = "4";
+  r.yaws = "0";
+  RunRender(r);
+  SwapOptions s;
+  s.network = r.network;
+  s.face_seed = 4;
+  s.hair_seed = 4;
+  s.cfg = "1";
+  s.yaws = "0";
+  s.res = 40;
+  s.threads = 1;
+  s.out = (dir / "swap").string();
+  RunSwap(s);
+  const Image a = ReadImage((dir / "render/seed0004/yaw+000_rgb.png").string());
+  const Image b = ReadImage((dir / "swap/face0004_hair0004/swap_cfg1.00_yaw+000_rgb.png").string());
+  EXPECT_EQ(a.data, b.data);
+
+  // omega = 0 and omega = 1: the face Gaussians are the same, the hair ones are not.
+  HeadRenderer renderer(r.network, "cpu", 1);
+  auto [w_hair, w_face] = renderer.MapSeeds({7}, 0.7);
+  auto out0 = renderer.Synthesize(w_hair, w_face, 0.0);
+  auto out1 = renderer.Synthesize(w_hair, w_face, 1.0);
+  const GaussianCloud f0 = renderer.ExportGaussians(out0, 0, "face");
+  const GaussianCloud f1 = renderer.ExportGaussians(out1, 0, "face");
+  EXPECT_EQ(f0.means, f1.means);
+  EXPECT_EQ(f0.rgb, f1.rgb);
+  const GaussianCloud h0 = renderer.ExportGaussians(out0, 0, "hair");
+  const GaussianCloud h1 = renderer.ExportGaussians(out1, 0, "hair");
+  double diff = 0;
+  for (size_t i = 0; i < h0.rgb.size(); ++i) diff += std::abs(h0.rgb[i] - h1.rgb[i]);
+  for (size_t i = 0; i < h0.means.size(); ++i) diff += std::abs(h0.means[i] - h1.means[i]);
+  EXPECT_GT(diff, 0.0);
+
+  // A swap takes the hair geometry of the hair seed: the hair mesh follows w_hair.
+  auto [w_hair_b, w_face_b] = renderer.MapSeeds({8}, 0.7);
+  (void)w_face_b;
+  auto swapped = renderer.Synthesize(w_hair_b, w_face, 1.0);
+  auto source_b = renderer.Synthesize(w_hair_b, renderer.MapSeeds({8}, 0.7).second, 1.0);
+  EXPECT_TRUE(torch::equal(swapped.hair_vertices, source_b.hair_vertices));
+  EXPECT_TRUE(torch::equal(swapped.face.means, out1.face.means));
+}
+
+TEST_F(AppTest, SwapBatchInterpolationAndCfgOutputs) {
+  test::TempDir dir;
+  std::ofstream(dir / "pairs.txt") << "# face hair\n1 2\n2 1\n";
+  SwapOptions s;
+  s.network = *snapshot_;
+  s.pairs = (dir / "pairs.txt").string();
+  s.cfg = "0,1";
+  s.yaws = "0,90";
+  s.res = 32;
+  s.threads = 1;
+  s.interpolate = "hair";
+  s.steps = 3;
+  s.ply = true;
+  s.out = (dir / "out").string();
+  s.Check();
+  RunSwap(s);
+  for (const char* pair : {"face0001_hair0002", "face0002_hair0001"}) {
+    const fs::path p = dir / "out" / pair;
+    EXPECT_TRUE(fs::exists(p / "swap_cfg0.00_yaw+090_rgb.png")) << pair;
+    EXPECT_TRUE(fs::exists(p / "swap_cfg1.00_gaussians_hair.ply")) << pair;
+    const Image strip = ReadImage((p / "lerp_hair.png").string());
+    EXPECT_EQ(strip.width, 3 * 32 + 4 * 2);
+    // Grid: 4 rows (face source, hair source, two CFG factors) of two views.
+    const Image grid = ReadImage((p / "swap_grid.png").string());
+    EXPECT_EQ(grid.height, 4 * 32 + 5 * 2);
+  }
+  std::ofstream(dir / "bad.txt") << "1 x\n";
+  s.pairs = (dir / "bad.txt").string();
+  EXPECT_THROW(RunSwap(s), InputError);
+}
+
+TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
+  test::TempDir dir;
+  RenderOptions o = Render(dir.path());
+  o.seeds = "0";
+  o.yaws = "0";
+  o.normals = false;
+  o.metrics = "fid,fid_swap,fidelity,id";
+  o.num_samples = 12;
+  o.eval_seeds = "100-101";
+  o.eval_cameras = 2;
+  o.metric_res = 32;
+  o.data = (*root_ / "data").string();
+  RunRender(o);
+  const fs::path run = *root_ / "run";
+  const std::string fd_text = ReadText(run / "metric-fd_builtin.jsonl");
+  const Json fd = Json::parse(fd_text.substr(0, fd_text.find('\n')));
+  EXPECT_EQ(fd["metric"], "fd_builtin");
+  for (const char* key : {"fd_builtin_all", "fd_builtin_swap"}) {
+    ASSERT_TRUE(fd["results"].contains(key)) << key;
+    EXPECT_TRUE(std::isfinite(fd["results"][key].get<double>()));
+    EXPECT_GT(fd["results"][key].get<double>(), 0.0);
+  }
+  EXPECT_EQ(fd["num_gen"], 4);  // the data set has 2 x 2 images
+  const std::string fidelity = ReadText(run / "metric-fidelity.jsonl");
+  EXPECT_NE(fidelity.find("\"ssim\""), std::string::npos);
+  const std::string id = ReadText(run / "metric-id.jsonl");
+  EXPECT_NE(id.find("no --id-net given"), std::string::npos);
+}
+
+TEST_F(AppTest, BadSnapshotsAndSeedListsAreRefused) {
+  RenderOptions o = Render(fs::temp_directory_path());
+  o.seeds = "3-1";
+  try {
+    o.Check();
+    FAIL();
+  } catch (const OptionError& e) {
+    EXPECT_EQ(e.field(), "seeds");
+  }
+  o = Render(fs::temp_directory_path());
+  o.metrics = "fid,kid";
+  EXPECT_THROW(o.Check(), OptionError);
+  o = Render(fs::temp_directory_path());
+  o.network = "/nonexistent/snap.pt";
+  try {
+    RunRender(o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/snap.pt"), std::string::npos);
+  }
+  test::TempDir dir;
+  std::ofstream(dir / "junk.pt") << "not a snapshot";
+  o.network = (dir / "junk.pt").string();
+  EXPECT_THROW(RunRender(o), Error);
+  o.network = dir.path().string();  // a folder without snapshots
+  EXPECT_THROW(RunRender(o), InputError);
+  o = Render(fs::temp_directory_path());
+  o.device = "cuda";
+  EXPECT_THROW(RunRender(o), OptionError);  // the rasterizers run on the CPU only
+}
+
+}  // namespace
+}  // namespace gh
