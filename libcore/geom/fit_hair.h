@@ -25,10 +25,13 @@ struct FitHairOptions {
   double identity_weight = 0.05;  // weight of mean((J - I)^2)
   double normal_weight = 1.0;     // weight of mean(|(J - I) n|^2), the part images cannot see
   // Flip barrier on the solved mesh: r = deformed face area projected on the template normal /
-  // template area (r <= 0 is a flipped face); weight of mean(max(0, flip_margin - r)^2).
+  // template area (r <= 0 is a flipped face); weight of mean(max(0, flip_margin - r)^2). It acts
+  // on the realised mesh because that is where flips are counted (the Poisson solve matches J only
+  // in least squares); it is zero for healthy faces, so IoU is not traded away, and the small
+  // margin still lets faces shrink where the template is longer than the hair (short styles).
   double flip_weight = 10.0;
-  double flip_margin = 0.3;    // area ratio below which the barrier acts (dimensionless)
-  double smooth_weight = 0.0;  // weight of mean |J_a - J_b|^2 over faces sharing an edge
+  double flip_margin = 0.1;    // area ratio below which the barrier acts (dimensionless)
+  double smooth_weight = 0.0;  // weight of mean |J_a - J_b|^2 over edge-sharing faces (off)
   int threads = 1;             // OpenMP threads for rendering (1 = one core per subject)
   int overlay_views = 4;       // views in the overlay PNG
   int log_every = 50;          // iterations between progress lines and loss-curve samples
