@@ -24,6 +24,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--normal-weight", o.normal_weight, "weight of mean(|(J - I) n|^2)")
       ->capture_default_str();
+  app.add_option("--flip-weight", o.flip_weight, "weight of the barrier against flipped faces")
+      ->capture_default_str();
+  app.add_option("--flip-margin", o.flip_margin,
+                 "projected area ratio below which a face is pushed back (0 = flipped)")
+      ->capture_default_str();
+  app.add_option("--smooth-weight", o.smooth_weight, "weight of J differences across neighbours")
+      ->capture_default_str();
   app.add_option("--threads", o.threads, "OpenMP threads (1 = one core)")->capture_default_str();
   app.add_option("--overlay-views", o.overlay_views, "views in the overlay PNG")
       ->capture_default_str();
