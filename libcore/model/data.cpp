@@ -86,11 +86,14 @@ void LoadEntry(const Dataset& dataset, int index, int resolution, torch::Tensor*
 }
 
 BatchLoader::BatchLoader(const Dataset& dataset, int resolution, int batch, uint64_t seed,
-                         long first_step, int threads, int prefetch)
+                         long first_step, int threads, int prefetch, int slice_begin,
+                         int slice_count)
     : dataset_(dataset),
       resolution_(resolution),
       batch_(batch),
       prefetch_(std::max(1, prefetch)),
+      slice_begin_(slice_begin),
+      slice_count_(slice_count > 0 ? slice_count : batch - slice_begin),
       seed_(seed),
       next_to_make_(first_step),
       next_to_take_(first_step) {
@@ -114,7 +117,8 @@ BatchLoader::~BatchLoader() {
 TrainBatch BatchLoader::Assemble(long step) {
   TrainBatch b;
   b.step = step;
-  b.entries = BatchEntries(seed_, step, batch_, static_cast<int>(dataset_.entries.size()));
+  const auto all = BatchEntries(seed_, step, batch_, static_cast<int>(dataset_.entries.size()));
+  b.entries.assign(all.begin() + slice_begin_, all.begin() + slice_begin_ + slice_count_);
   std::vector<torch::Tensor> rgb, mask, seg, z, labels;
   for (int e : b.entries) {
     bool have;
@@ -140,6 +144,14 @@ TrainBatch BatchLoader::Assemble(long step) {
     labels.push_back(
         torch::from_blob(const_cast<float*>(entry.label.data()), {25}, torch::kFloat).clone());
   }
+  std::vector<torch::Tensor> rolled;
+  for (int i = 0; i < slice_count_; ++i) {
+    const int previous = all[(slice_begin_ + i + batch_ - 1) % batch_];
+    rolled.push_back(torch::from_blob(const_cast<float*>(dataset_.entries[previous].label.data()),
+                                      {25}, torch::kFloat)
+                         .clone());
+  }
+  b.rolled_labels = torch::stack(rolled);
   b.rgb = torch::stack(rgb);
   b.mask = torch::stack(mask);
   b.seg = torch::stack(seg);

@@ -16,12 +16,13 @@ namespace gh::model {
 
 struct TrainBatch {
   long step = 0;
-  std::vector<int> entries;  // dataset entry indices
-  torch::Tensor z;           // [B,512] latents of the teacher subjects
-  torch::Tensor labels;      // [B,25] camera labels
-  torch::Tensor rgb;         // [B,3,R,R] in [0,1] on white
-  torch::Tensor mask;        // [B,1,R,R] in [0,1]
-  torch::Tensor seg;         // [B,R,R] int64 labels 0 / 1 face / 2 hair
+  std::vector<int> entries;     // dataset entry indices
+  torch::Tensor z;              // [B,512] latents of the teacher subjects
+  torch::Tensor labels;         // [B,25] camera labels
+  torch::Tensor rolled_labels;  // [B,25] labels of the previous sample of the global batch (GPC)
+  torch::Tensor rgb;            // [B,3,R,R] in [0,1] on white
+  torch::Tensor mask;           // [B,1,R,R] in [0,1]
+  torch::Tensor seg;            // [B,R,R] int64 labels 0 / 1 face / 2 hair
 };
 
 // Decodes entry `index` at `resolution` (the dataset resolution divided by an integer factor:
@@ -36,8 +37,10 @@ class BatchLoader {
  public:
   // Batches for steps first_step, first_step + 1, ... decoded by `threads` workers, at most
   // `prefetch` ahead. Decoded images are cached in memory (every entry is decoded once).
+  // `batch` is the global batch; this loader yields its samples slice_begin .. + slice_count
+  // (a data-parallel process's share; slice_count 0 = the whole batch).
   BatchLoader(const Dataset& dataset, int resolution, int batch, uint64_t seed, long first_step,
-              int threads, int prefetch);
+              int threads, int prefetch, int slice_begin = 0, int slice_count = 0);
   ~BatchLoader();
   BatchLoader(const BatchLoader&) = delete;
   BatchLoader& operator=(const BatchLoader&) = delete;
@@ -47,7 +50,7 @@ class BatchLoader {
   void Work();
   TrainBatch Assemble(long step);
   const Dataset& dataset_;
-  int resolution_, batch_, prefetch_;
+  int resolution_, batch_, prefetch_, slice_begin_, slice_count_;
   uint64_t seed_;
   std::mutex mutex_;
   std::condition_variable cv_;

@@ -40,8 +40,22 @@ torch::Tensor MeshFacesTensor(const TriMesh& mesh) {
 TexelSet MakeTexelSet(const TriMesh& mesh, int texture_res, const std::string& what) {
   if (!mesh.HasUvs()) throw InputError(what, "template mesh has no UV layout");
   const TexelMap map = BuildTexelMap(mesh, texture_res);
+  // Surface area per texel of each triangle: 3D area / UV area / T^2 (the UV map's local scale).
+  std::vector<double> texel_area_mm2(mesh.NumFaces(), 0.0);
+  for (int f = 0; f < mesh.NumFaces(); ++f) {
+    const Eigen::Vector3d a = mesh.vertices.row(mesh.faces(f, 0)).transpose();
+    const Eigen::Vector3d e1 = mesh.vertices.row(mesh.faces(f, 1)).transpose() - a;
+    const Eigen::Vector3d e2 = mesh.vertices.row(mesh.faces(f, 2)).transpose() - a;
+    const Eigen::Vector2d ua = mesh.uvs.row(mesh.face_uvs(f, 0)).transpose();
+    const Eigen::Vector2d u1 = mesh.uvs.row(mesh.face_uvs(f, 1)).transpose() - ua;
+    const Eigen::Vector2d u2 = mesh.uvs.row(mesh.face_uvs(f, 2)).transpose() - ua;
+    const double area3 = 0.5 * e1.cross(e2).norm() / (kWorldUnitsPerMm * kWorldUnitsPerMm);
+    const double area_uv = 0.5 * std::abs(u1.x() * u2.y() - u1.y() * u2.x());
+    texel_area_mm2[f] =
+        area_uv > 1e-14 ? area3 / (area_uv * static_cast<double>(texture_res) * texture_res) : 0.0;
+  }
   std::vector<int64_t> index, corners;
-  std::vector<float> bary, uv;
+  std::vector<float> bary, uv, spacing;
   for (int r = 0; r < texture_res; ++r) {
     for (int c = 0; c < texture_res; ++c) {
       const size_t t = static_cast<size_t>(r) * texture_res + c;
@@ -54,6 +68,7 @@ TexelSet MakeTexelSet(const TriMesh& mesh, int texture_res, const std::string& w
       }
       uv.push_back(static_cast<float>(2.0 * (c + 0.5) / texture_res - 1.0));
       uv.push_back(static_cast<float>(2.0 * (r + 0.5) / texture_res - 1.0));
+      spacing.push_back(static_cast<float>(std::sqrt(texel_area_mm2[face])));
     }
   }
   const int64_t n = static_cast<int64_t>(index.size());
@@ -67,16 +82,8 @@ TexelSet MakeTexelSet(const TriMesh& mesh, int texture_res, const std::string& w
   set.corner_ids = torch::tensor(corners, torch::kLong).view({n, 3});
   set.bary = torch::tensor(bary, torch::kFloat).view({n, 3});
   set.uv = torch::tensor(uv, torch::kFloat).view({n, 2});
+  set.spacing_mm = torch::tensor(spacing, torch::kFloat);
   return set;
-}
-
-// Mean spacing of the texels on the surface: sqrt(area / count), in mm.
-double TexelSpacingMm(const torch::Tensor& vertices, const torch::Tensor& faces, int64_t texels) {
-  auto corners = vertices.index_select(0, faces.flatten()).view({-1, 3, 3});
-  auto e1 = corners.select(1, 1) - corners.select(1, 0);
-  auto e2 = corners.select(1, 2) - corners.select(1, 0);
-  const double area = 0.5 * torch::linalg_cross(e1, e2, -1).norm(2, -1).sum().item<double>();
-  return std::sqrt(area / static_cast<double>(texels)) / kWorldUnitsPerMm;
 }
 
 }  // namespace
@@ -188,15 +195,18 @@ GeneratorImpl::GeneratorImpl(const GeneratorConfig& config, const GeneratorAsset
   hair_bary.copy_(assets.hair_texels.bary);
   hair_uv.copy_(assets.hair_texels.uv);
   face_frame_quats.copy_(SurfaceFrameQuats(face_vertices.unsqueeze(0), face_corner_ids)[0]);
-  // Initial scales from the texel spacing, so that neighbouring Gaussians overlap from the start.
+  // Initial scales from the local texel spacing, so that neighbouring Gaussians overlap from the
+  // start wherever the UV layout is sparse (the back of the head) as well as where it is dense.
   const double cap = config_.scale_cap_mm;
-  auto resolve = [&](double spacing_mm) {
-    const double init = config_.scale_init_mm > 0.0 ? config_.scale_init_mm : 0.6 * spacing_mm;
-    return std::min(init, 0.5 * cap);
+  auto resolve = [&](const torch::Tensor& spacing_mm, torch::Tensor& logit) {
+    auto init = config_.scale_init_mm > 0.0 ? torch::full_like(spacing_mm, config_.scale_init_mm)
+                                            : config_.scale_init_spacing * spacing_mm;
+    auto ratio = init.clamp(0.01 * cap, 0.5 * cap) / cap;
+    logit.copy_(torch::log(ratio / (1.0 - ratio)));
+    return (ratio * cap).median().item<double>();
   };
-  config_.face_scale_init_mm =
-      resolve(TexelSpacingMm(face_vertices, face_faces, config_.face_texels));
-  config_.hair_scale_init_mm = resolve(TexelSpacingMm(hair_mean, hair_faces, config_.hair_texels));
+  config_.face_scale_init_mm = resolve(assets.face_texels.spacing_mm, face_scale_logit);
+  config_.hair_scale_init_mm = resolve(assets.hair_texels.spacing_mm, hair_scale_logit);
 }
 
 void GeneratorImpl::Build() {
@@ -205,6 +215,8 @@ void GeneratorImpl::Build() {
   GH_CHECK_OPTION(c.scale_cap_mm > 0.0, "scale_cap_mm", "must be positive");
   GH_CHECK_OPTION(c.opacity_init > 0.0 && c.opacity_init < 1.0, "opacity_init",
                   "must lie in (0, 1)");
+  GH_CHECK_OPTION(c.scale_init_spacing > 0.0, "scale_init_spacing", "must be positive");
+  GH_CHECK_OPTION(c.torgb_init > 0.0, "torgb_init", "must be positive");
   GH_CHECK_OPTION(c.pca_components > 0, "pca", "has no components");
   mapping = register_module("mapping",
                             MappingNetwork(c.z_dim, kCameraLabelDim, c.w_dim, 2, c.mapping_layers));
@@ -214,11 +226,11 @@ void GeneratorImpl::Build() {
       register_module("geom_out", FullyConnected(c.w_dim, c.pca_components, false, 1.0, 0.0, 0.1));
   g_face = register_module(
       "g_face", SynthesisNetwork(c.w_dim, c.texture_res, kTextureChannels, c.channel_base,
-                                 c.channel_max, c.use_noise, CrossAttentionConfig{}));
+                                 c.channel_max, c.use_noise, CrossAttentionConfig{}, c.torgb_init));
   CrossAttentionConfig attention{c.w_dim, c.attention_tokens, c.attention_heads};
   g_hair = register_module(
       "g_hair", SynthesisNetwork(c.w_dim, c.texture_res, kTextureChannels, c.channel_base,
-                                 c.channel_max, c.use_noise, attention));
+                                 c.channel_max, c.use_noise, attention, c.torgb_init));
   // GGHead's zero-initialised 1x1 layer on the position channels: offsets start exactly at 0.
   face_offset_head =
       register_module("face_offset_head", FullyConnected(3, 3, false, 1.0, 0.0, 0.0));
@@ -241,6 +253,8 @@ void GeneratorImpl::Build() {
   hair_corner_ids = register_buffer("hair_corner_ids", torch::zeros({c.hair_texels, 3}, longs));
   hair_bary = register_buffer("hair_bary", torch::zeros({c.hair_texels, 3}));
   hair_uv = register_buffer("hair_uv", torch::zeros({c.hair_texels, 2}));
+  face_scale_logit = register_buffer("face_scale_logit", torch::zeros({c.face_texels}));
+  hair_scale_logit = register_buffer("hair_scale_logit", torch::zeros({c.hair_texels}));
 }
 
 std::pair<torch::Tensor, torch::Tensor> GeneratorImpl::Map(const torch::Tensor& z,
@@ -261,7 +275,8 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
                                       const torch::Tensor& texel_index,
                                       const torch::Tensor& surface_points,
                                       const torch::Tensor& frame_quats, FullyConnected& offset_head,
-                                      double offset_clamp_mm, double scale_init_mm) const {
+                                      double offset_clamp_mm,
+                                      const torch::Tensor& scale_logit) const {
   const int64_t batch = texture.size(0), n = texel_index.size(0);
   auto raw = texture.flatten(2).index_select(2, texel_index).permute({0, 2, 1});  // [B,N,14]
   GaussianBatch g;
@@ -276,7 +291,7 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
   // Scales bounded by the cap (sigmoid), log-linear in the raw value far below it.
   const double cap = config_.scale_cap_mm;
   auto scale_mm =
-      cap * torch::sigmoid(raw.index({"...", Slice(7, 10)}) + Logit(scale_init_mm / cap));
+      cap * torch::sigmoid(raw.index({"...", Slice(7, 10)}) + scale_logit.view({1, n, 1}));
   g.scales = scale_mm * kWorldUnitsPerMm;
   g.rgb = (0.5 + 0.5 * (1.002 * torch::tanh(raw.index({"...", Slice(10, 13)})) - 0.001))
               .clamp(0.0, 1.0);
@@ -297,17 +312,18 @@ GeneratorOutput GeneratorImpl::Synthesize(const torch::Tensor& w_hair, const tor
   if (control.drop_face.defined()) {
     hair_cond = torch::where(control.drop_face.view({batch, 1}), torch::zeros_like(w_face), w_face);
   }
-  out.face_texture = g_face->forward(w_face, torch::Tensor(), control.noise_mode);
-  out.hair_texture = g_hair->forward(w_hair, hair_cond, control.noise_mode, control.cfg_omega);
+  const NoiseInput noise(control.noise_mode, control.noise_offset, control.noise_batch);
+  out.face_texture = g_face->forward(w_face, torch::Tensor(), noise);
+  out.hair_texture = g_hair->forward(w_hair, hair_cond, noise, control.cfg_omega);
   auto face_points = TexelSurfacePoints(face_vertices.unsqueeze(0), face_corner_ids, face_bary)
                          .expand({batch, -1, -1});
   out.face =
       Activate(out.face_texture, face_texel_index, face_points, face_frame_quats.unsqueeze(0),
-               face_offset_head, config_.face_offset_clamp_mm, config_.face_scale_init_mm);
+               face_offset_head, config_.face_offset_clamp_mm, face_scale_logit);
   auto hair_points = TexelSurfacePoints(out.hair_vertices, hair_corner_ids, hair_bary);
   auto hair_frames = SurfaceFrameQuats(out.hair_vertices, hair_corner_ids);
   out.hair = Activate(out.hair_texture, hair_texel_index, hair_points, hair_frames,
-                      hair_offset_head, config_.hair_offset_clamp_mm, config_.hair_scale_init_mm);
+                      hair_offset_head, config_.hair_offset_clamp_mm, hair_scale_logit);
   return out;
 }
 
@@ -343,6 +359,7 @@ RenderedBatch RenderGenerated(const Generator& generator, const GeneratorOutput&
   r.rgb = features.index({Slice(), Slice(0, 3)});
   r.seg = features.index({Slice(), Slice(3, 6)});
   r.mask = render.alpha.unsqueeze(1);
+  r.depth = render.depth.unsqueeze(1);
   r.uv = (features.index({Slice(), Slice(6, 8)}) - (1.0 - r.mask)) / r.mask.clamp_min(0.05);
   if (mesh_labels) {
     std::vector<LabelMesh> meshes;

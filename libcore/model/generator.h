@@ -33,8 +33,13 @@ struct GeneratorConfig {
   double face_offset_clamp_mm = 40.0;  // mm, bound of each face Gaussian's offset from the surface
   double hair_offset_clamp_mm = 20.0;  // mm, bound for the hair Gaussians (the mesh deforms)
   double scale_cap_mm = 10.0;          // mm, largest scale the activation can produce
-  double scale_init_mm = 0.0;          // mm, initial scale; 0 = 0.6 x the mean texel spacing
+  double scale_init_mm = 0.0;          // mm, initial scale; 0 = scale_init_spacing x local spacing
+  double scale_init_spacing = 0.7;     // initial scale per texel spacing (0.7 leaves no gaps)
   double opacity_init = 0.5;           // initial opacity of every Gaussian
+  // Initial ToRGB weights of both synthesis networks relative to StyleGAN's N(0, 1): small raw
+  // textures start every Gaussian at its initial scale, opacity and grey, with no saturated
+  // tanh / sigmoid activations and no random tiny or huge Gaussians.
+  double torgb_init = 0.1;
   // Resolved initial scales (mm), filled in when the generator is first built.
   double face_scale_init_mm = 0.0, hair_scale_init_mm = 0.0;
   // Sizes of the assets (filled in when the generator is built; checked when loading).
@@ -44,9 +49,9 @@ struct GeneratorConfig {
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(
     GeneratorConfig, z_dim, w_dim, mapping_layers, geom_layers, texture_res, channel_base,
     channel_max, use_noise, attention_tokens, attention_heads, face_offset_clamp_mm,
-    hair_offset_clamp_mm, scale_cap_mm, scale_init_mm, opacity_init, face_scale_init_mm,
-    hair_scale_init_mm, face_vertices, face_faces, face_texels, hair_vertices, hair_faces,
-    hair_texels, pca_components)
+    hair_offset_clamp_mm, scale_cap_mm, scale_init_mm, scale_init_spacing, opacity_init, torgb_init,
+    face_scale_init_mm, hair_scale_init_mm, face_vertices, face_faces, face_texels, hair_vertices,
+    hair_faces, hair_texels, pca_components)
 
 // The linear hair model M(theta) = mean + sum_k theta_k basis_k (basis_k = sigma X_k).
 struct HairBasis {
@@ -62,6 +67,7 @@ struct TexelSet {
   torch::Tensor corner_ids;   // [N,3] int64, vertex ids of the triangle the texel lies in
   torch::Tensor bary;         // [N,3] barycentrics in that triangle
   torch::Tensor uv;           // [N,2] texel centre uv mapped to [-1, 1] (uv TV colours)
+  torch::Tensor spacing_mm;   // [N] local texel spacing on the surface: sqrt(area per texel), mm
 };
 
 // Everything the generator needs besides its weights; all of it is stored in snapshots.
@@ -98,6 +104,8 @@ struct GeneratorOutput {
 
 struct SynthesisControl {
   NoiseMode noise_mode = NoiseMode::kRandom;
+  // Data-parallel slices: random noise drawn for noise_batch samples, rows noise_offset.. used.
+  int64_t noise_offset = 0, noise_batch = 0;
   double cfg_omega = 1.0;   // CFG factor of the hair branch's cross-attention (1 = conditional)
   torch::Tensor drop_face;  // optional [B] bool: replace w_face by zeros in G_hair (CFG training)
 };
@@ -133,12 +141,14 @@ class GeneratorImpl : public torch::nn::Module {
   torch::Tensor face_vertices, face_faces, hair_faces, hair_mean, hair_basis, theta_scale;
   torch::Tensor face_texel_index, face_corner_ids, face_bary, face_uv, face_frame_quats;
   torch::Tensor hair_texel_index, hair_corner_ids, hair_bary, hair_uv;
+  // Per-texel initial scale as a logit of scale / scale_cap ([N]).
+  torch::Tensor face_scale_logit, hair_scale_logit;
 
  private:
   GaussianBatch Activate(const torch::Tensor& texture, const torch::Tensor& texel_index,
                          const torch::Tensor& surface_points, const torch::Tensor& frame_quats,
                          FullyConnected& offset_head, double offset_clamp_mm,
-                         double scale_init_mm) const;
+                         const torch::Tensor& scale_logit) const;
   void Build();
   GeneratorConfig config_;
 };
@@ -150,6 +160,7 @@ struct RenderedBatch {
   torch::Tensor mask;         // [B,1,H,W] accumulated opacity
   torch::Tensor seg;          // [B,3,H,W] background / face / hair, sums to 1 per pixel
   torch::Tensor uv;           // [B,2,H,W] un-blended texel uv (valid where mask > 0)
+  torch::Tensor depth;        // [B,1,H,W] expected camera z / alpha (0 where nothing is seen)
   torch::Tensor mesh_labels;  // [B,H,W] 0 / 1 face / 2 hair mesh render (if requested)
 };
 

@@ -38,7 +38,9 @@ torch::Tensor UvTotalVariation(const torch::Tensor& uv, const torch::Tensor& mas
     auto keep = valid.narrow(dim, 0, n - 1) & valid.narrow(dim, 1, n - 1) &
                 (label.narrow(dim, 0, n - 1) == label.narrow(dim, 1, n - 1));
     auto weight = keep.unsqueeze(1).to(uv.scalar_type());
-    return ((a - b).abs() * weight).sum() / (2.0 * weight.sum()).clamp_min(1.0);
+    // Per image, then the batch mean: a data-parallel slice gives the same mean of its images.
+    const std::vector<int64_t> dims = {1, 2, 3};
+    return (((a - b).abs() * weight).sum(dims) / (2.0 * weight.sum(dims)).clamp_min(1.0)).mean();
   };
   return pair_term(2) + pair_term(1);  // along x (width) and along y (height)
 }

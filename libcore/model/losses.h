@@ -14,7 +14,7 @@ torch::Tensor OffsetNormMm(const torch::Tensor& offsets_world);
 torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tensor& labels);
 // GGHead's uv total variation: mean |d uv| over horizontal and vertical pixel pairs where both
 // pixels are covered (mask > 0.05) and show the same branch (argmax of seg), so the jump between
-// the two UV layouts at the hair line is not penalised.
+// the two UV layouts at the hair line is not penalised. Averaged per image, then over the batch.
 torch::Tensor UvTotalVariation(const torch::Tensor& uv, const torch::Tensor& mask,
                                const torch::Tensor& seg_probs);
 

@@ -42,17 +42,20 @@ int ChannelsAt(int channel_base, int channel_max, int resolution) {
 
 // ---------------------------------------------------------------------------------------------
 FullyConnectedImpl::FullyConnectedImpl(int in_features, int out_features, bool lrelu,
-                                       double lr_mult, double bias_init, double weight_init)
+                                       double lr_mult, double bias_init, double weight_init,
+                                       bool use_bias)
     : weight_gain_(lr_mult / std::sqrt(static_cast<double>(in_features))),
       bias_gain_(lr_mult),
-      lrelu_(lrelu) {
+      lrelu_(lrelu),
+      use_bias_(use_bias) {
   weight = register_parameter("weight",
                               torch::randn({out_features, in_features}) * (weight_init / lr_mult));
-  bias = register_parameter("bias", torch::full({out_features}, bias_init));
+  if (use_bias) bias = register_parameter("bias", torch::full({out_features}, bias_init));
 }
 
 torch::Tensor FullyConnectedImpl::forward(const torch::Tensor& x) {
-  auto y = torch::addmm(bias * bias_gain_, x, (weight * weight_gain_).t());
+  auto y = use_bias_ ? torch::addmm(bias * bias_gain_, x, (weight * weight_gain_).t())
+                     : torch::matmul(x, (weight * weight_gain_).t());
   return lrelu_ ? LReluGain(y) : y;
 }
 
@@ -120,7 +123,7 @@ torch::Tensor MappingNetworkImpl::forward(const torch::Tensor& z, const torch::T
 // ---------------------------------------------------------------------------------------------
 ModulatedConvImpl::ModulatedConvImpl(int in_channels, int out_channels, int w_dim, int resolution,
                                      int kernel, bool up, bool demodulate, bool activate,
-                                     bool use_noise)
+                                     bool use_noise, double weight_init)
     : in_channels_(in_channels),
       resolution_(resolution),
       kernel_(kernel),
@@ -129,7 +132,8 @@ ModulatedConvImpl::ModulatedConvImpl(int in_channels, int out_channels, int w_di
       activate_(activate),
       use_noise_(use_noise) {
   affine_ = register_module("affine", FullyConnected(w_dim, in_channels, false, 1.0, 1.0));
-  weight = register_parameter("weight", torch::randn({out_channels, in_channels, kernel, kernel}));
+  weight = register_parameter(
+      "weight", torch::randn({out_channels, in_channels, kernel, kernel}) * weight_init);
   bias = register_parameter("bias", torch::zeros({out_channels}));
   if (use_noise) {
     noise_strength = register_parameter("noise_strength", torch::zeros({}));
@@ -138,7 +142,7 @@ ModulatedConvImpl::ModulatedConvImpl(int in_channels, int out_channels, int w_di
 }
 
 torch::Tensor ModulatedConvImpl::forward(const torch::Tensor& x_in, const torch::Tensor& w,
-                                         NoiseMode noise_mode) {
+                                         const NoiseInput& noise_in) {
   const int64_t batch = x_in.size(0);
   const double weight_gain = 1.0 / std::sqrt(static_cast<double>(in_channels_ * kernel_ * kernel_));
   auto styles = affine_->forward(w);  // [B, in]
@@ -151,10 +155,15 @@ torch::Tensor ModulatedConvImpl::forward(const torch::Tensor& x_in, const torch:
     auto dcoefs = torch::rsqrt(torch::matmul(styles.square(), w2.t()) + 1e-8);  // [B, out]
     y = y * dcoefs.view({batch, -1, 1, 1});
   }
-  if (use_noise_ && noise_mode != NoiseMode::kNone) {
-    auto noise = noise_mode == NoiseMode::kRandom
-                     ? torch::randn({batch, 1, y.size(2), y.size(3)}, y.options())
-                     : noise_const.view({1, 1, resolution_, resolution_});
+  if (use_noise_ && noise_in.mode != NoiseMode::kNone) {
+    torch::Tensor noise;
+    if (noise_in.mode == NoiseMode::kRandom) {
+      const int64_t global = noise_in.global_batch > 0 ? noise_in.global_batch : batch;
+      noise = torch::randn({global, 1, y.size(2), y.size(3)}, y.options())
+                  .narrow(0, noise_in.offset, batch);
+    } else {
+      noise = noise_const.view({1, 1, resolution_, resolution_});
+    }
     y = y + noise * noise_strength;
   }
   y = y + bias.view({1, -1, 1, 1});
@@ -171,7 +180,7 @@ CrossAttentionImpl::CrossAttentionImpl(int channels, int cond_dim, int num_token
   const int token_dim = cond_dim / num_tokens;
   pos_embed_ = register_parameter("pos_embed", torch::randn({num_tokens, token_dim}));
   to_q_ = register_module("to_q", FullyConnected(channels, channels, false));
-  to_k_ = register_module("to_k", FullyConnected(token_dim, channels, false));
+  to_k_ = register_module("to_k", FullyConnected(token_dim, channels, false, 1.0, 0.0, 1.0, false));
   to_v_ = register_module("to_v", FullyConnected(token_dim, channels, false));
   to_out_ = register_module("to_out", FullyConnected(channels, channels, false));
 }
@@ -200,7 +209,7 @@ torch::Tensor CrossAttentionImpl::forward(const torch::Tensor& x, const torch::T
 // ---------------------------------------------------------------------------------------------
 SynthesisNetworkImpl::SynthesisNetworkImpl(int w_dim, int resolution, int out_channels,
                                            int channel_base, int channel_max, bool use_noise,
-                                           const CrossAttentionConfig& attention)
+                                           const CrossAttentionConfig& attention, double torgb_init)
     : resolution_(resolution), out_channels_(out_channels) {
   GH_CHECK_OPTION(resolution >= 4 && (resolution & (resolution - 1)) == 0, "texture_res",
                   "must be a power of two >= 4");
@@ -224,15 +233,15 @@ SynthesisNetworkImpl::SynthesisNetworkImpl(int w_dim, int resolution, int out_ch
           name + "_attn",
           CrossAttention(channels, attention.cond_dim, attention.num_tokens, attention.num_heads)));
     }
-    torgb_.push_back(register_module(
-        name + "_torgb",
-        ModulatedConv(channels, out_channels, w_dim, res, 1, false, false, false, false)));
+    torgb_.push_back(
+        register_module(name + "_torgb", ModulatedConv(channels, out_channels, w_dim, res, 1, false,
+                                                       false, false, false, torgb_init)));
     in_channels = channels;
   }
 }
 
 torch::Tensor SynthesisNetworkImpl::forward(const torch::Tensor& w, const torch::Tensor& cond,
-                                            NoiseMode noise_mode, double cfg_omega) {
+                                            const NoiseInput& noise_mode, double cfg_omega) {
   const int64_t batch = w.size(0);
   auto x = const_.unsqueeze(0).expand({batch, -1, -1, -1});
   torch::Tensor img;
@@ -298,10 +307,13 @@ torch::Tensor DiscriminatorImpl::forward(const torch::Tensor& img, const torch::
   const int64_t batch = x.size(0), channels = x.size(1), h = x.size(2), w = x.size(3);
   int64_t group = std::min<int64_t>(mbstd_group_, batch);
   while (batch % group != 0) --group;
-  auto y = x.reshape({group, -1, 1, channels, h, w});
-  y = y - y.mean(0);
-  y = (y.square().mean(0) + 1e-8).sqrt();
-  y = y.mean({2, 3, 4}).reshape({-1, 1, 1, 1}).repeat({group, 1, h, w});
+  auto y = x.reshape({-1, group, 1, channels, h, w});  // [batch / group, group, ...]
+  y = y - y.mean(1, /*keepdim=*/true);
+  y = (y.square().mean(1) + 1e-8).sqrt();  // [batch / group, 1, C, H, W]
+  y = y.mean({2, 3, 4})
+          .reshape({-1, 1, 1, 1, 1})
+          .expand({-1, group, 1, h, w})
+          .reshape({batch, 1, h, w});
   x = torch::cat({x, y}, 1);
   x = epi_conv_->forward(x);
   x = epi_fc_->forward(x.flatten(1));

@@ -26,14 +26,16 @@ torch::Tensor GaussianBlur(const torch::Tensor& x, double sigma_px);
 // run time by lr_mult / sqrt(fan_in), so Adam's step is the same for every layer.
 class FullyConnectedImpl : public torch::nn::Module {
  public:
+  // use_bias = false: no bias parameter (attention keys, where a bias only shifts every logit of
+  // a query alike, so its gradient is rounding noise that Adam would amplify into steps).
   FullyConnectedImpl(int in_features, int out_features, bool lrelu, double lr_mult = 1.0,
-                     double bias_init = 0.0, double weight_init = 1.0);
+                     double bias_init = 0.0, double weight_init = 1.0, bool use_bias = true);
   torch::Tensor forward(const torch::Tensor& x);
   torch::Tensor weight, bias;
 
  private:
   double weight_gain_, bias_gain_;
-  bool lrelu_;
+  bool lrelu_, use_bias_;
 };
 TORCH_MODULE(FullyConnected);
 
@@ -76,15 +78,28 @@ TORCH_MODULE(MappingNetwork);
 
 enum class NoiseMode { kRandom, kConst, kNone };
 
+// Noise of the synthesis layers. global_batch = 0: as many noise images as the batch.
+struct NoiseInput {
+  NoiseMode mode = NoiseMode::kRandom;
+  int64_t offset = 0;        // first row of the global batch that this batch holds
+  int64_t global_batch = 0;  // samples of the global batch (0 = this batch)
+  NoiseInput(NoiseMode m = NoiseMode::kRandom, int64_t o = 0, int64_t g = 0)  // NOLINT
+      : mode(m), offset(o), global_batch(g) {}
+};
+
 // Modulated 3x3 (or 1x1) convolution: style = affine(w) (bias init 1), weights scaled per input
 // channel by the style, demodulated per output channel; noise with a learned strength (init 0),
 // bias and lrelu. Computed in the non-fused form (scale activations, shared conv, rescale), which
 // is the faster one for batches on a CPU.
 class ModulatedConvImpl : public torch::nn::Module {
  public:
+  // weight_init scales the initial weights (ToRGB layers of the Gaussian textures start small).
   ModulatedConvImpl(int in_channels, int out_channels, int w_dim, int resolution, int kernel,
-                    bool up, bool demodulate, bool activate, bool use_noise);
-  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& w, NoiseMode noise_mode);
+                    bool up, bool demodulate, bool activate, bool use_noise,
+                    double weight_init = 1.0);
+  // Random noise is drawn for `noise.global_batch` samples and rows noise.offset .. offset + B
+  // are used, so a data-parallel slice sees the noise of the same samples of one global batch.
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& w, const NoiseInput& noise);
   torch::Tensor weight, bias, noise_strength, noise_const;
 
  private:
@@ -124,12 +139,14 @@ struct CrossAttentionConfig {
 // Channels per resolution: min(channel_base / res, channel_max).
 class SynthesisNetworkImpl : public torch::nn::Module {
  public:
+  // torgb_init scales the initial ToRGB weights (1 = StyleGAN's N(0, 1)).
   SynthesisNetworkImpl(int w_dim, int resolution, int out_channels, int channel_base,
-                       int channel_max, bool use_noise, const CrossAttentionConfig& attention);
+                       int channel_max, bool use_noise, const CrossAttentionConfig& attention,
+                       double torgb_init = 1.0);
   // w: [B, w_dim] broadcast to every layer. cond: [B, cond_dim] (ignored when attention is off).
   // cfg_omega blends per block x + omega * CA(x, cond) + (1 - omega) * CA(x, 0); omega = 1 is
   // the plain conditional network used in training, omega = 0 ignores cond entirely.
-  torch::Tensor forward(const torch::Tensor& w, const torch::Tensor& cond, NoiseMode noise_mode,
+  torch::Tensor forward(const torch::Tensor& w, const torch::Tensor& cond, const NoiseInput& noise,
                         double cfg_omega = 1.0);
   int resolution() const { return resolution_; }
   bool has_attention() const { return !attention_.empty(); }
@@ -143,7 +160,9 @@ class SynthesisNetworkImpl : public torch::nn::Module {
 TORCH_MODULE(SynthesisNetwork);
 
 // StyleGAN2 ResNet discriminator on `in_channels` image channels, conditioned on the camera label
-// by projection onto a mapped camera embedding (cmap_dim), minibatch std in the epilogue.
+// by projection onto a mapped camera embedding (cmap_dim), minibatch std in the epilogue. The
+// minibatch-std groups are runs of consecutive samples (StyleGAN strides them), so a data-parallel
+// slice whose size is a multiple of the group sees the groups of the global batch.
 class DiscriminatorImpl : public torch::nn::Module {
  public:
   DiscriminatorImpl(int resolution, int in_channels, int c_dim, int channel_base, int channel_max,

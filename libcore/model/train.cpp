@@ -18,6 +18,7 @@
 #include "base/runrecord.h"
 #include "geom/pca.h"
 #include "model/data.h"
+#include "model/distributed.h"
 #include "model/losses.h"
 #include "teacher/dataset.h"
 #include "teacher/teacher.h"
@@ -507,8 +508,18 @@ Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& d
 }
 
 TrainSummary RunTrain(const TrainOptions& o) {
+  return RunTrain(o, DistributedEnvFromEnvironment());
+}
+
+TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   o.Check();
+  GH_CHECK_OPTION(
+      o.batch % env.world_size == 0, "batch",
+      "must be a multiple of the number of processes (" + std::to_string(env.world_size) + ")");
   Timer timer;
+  // Only rank 0 talks and writes files; the other processes train their share silently.
+  const bool main_rank = env.rank == 0;
+  if (!main_rank) SetQuiet(true);
   LogHeading("train");
   if (o.device == "cuda") {
     throw OptionError("device", torch::cuda::is_available()
@@ -540,14 +551,28 @@ TrainSummary RunTrain(const TrainOptions& o) {
                                  " is not a multiple of image_res " + std::to_string(o.image_res));
   }
   const GeneratorAssets assets = LoadGeneratorAssets(o.templates, o.pca, o.texture_res);
-  fs::create_directories(out);
-  std::ofstream log_file(out / "log.txt", std::ios::app);
+  // Every process has checked its inputs; now they meet (rank 0 waits for all of them).
+  DataParallel dp(env, device);
+  const int local_batch = o.batch / env.world_size;
+  const int slice_begin = env.rank * local_batch;
+  std::ofstream log_file;
+  if (main_rank) {
+    fs::create_directories(out);
+    log_file.open(out / "log.txt", std::ios::app);
+    WriteJsonAtomic(out / "training_options.json", Json(o));
+    Json record = o;
+    record["world_size"] = env.world_size;
+    WriteRunRecord(out, "train", record);
+  }
   auto log = [&](const std::string& line) {
+    if (!main_rank) return;
     LogInfo("%s", line.c_str());
     log_file << line << std::endl;
   };
-  WriteJsonAtomic(out / "training_options.json", Json(o));
-  WriteRunRecord(out, "train", Json(o));
+  if (dp.active()) {
+    log("data parallel: " + std::to_string(env.world_size) + " processes, " +
+        std::to_string(local_batch) + " images each per step");
+  }
 
   torch::manual_seed(static_cast<uint64_t>(o.seed));
   Generator g(GeneratorConfigFromOptions(o), assets);
@@ -559,6 +584,25 @@ TrainSummary RunTrain(const TrainOptions& o) {
   g_ema->to(device);
   d->to(device);
   g_ema->eval();
+  // Every process starts from rank 0's weights (they agree already when seeded alike).
+  auto floating = [](torch::nn::Module& m) {
+    std::vector<torch::Tensor> v;
+    for (auto& p : m.parameters()) v.push_back(p);
+    for (auto& b : m.buffers()) {
+      if (b.is_floating_point()) v.push_back(b);
+    }
+    return v;
+  };
+  // Buffers that training changes: the mappings' w_avg trackers. Each is a lerp of its batch's
+  // mean w, so the mean over processes of the per-process trackers is the global batch's tracker.
+  auto trackers = [](torch::nn::Module& m) {
+    std::vector<torch::Tensor> v;
+    for (auto& b : m.named_buffers()) {
+      if (b.key().find("w_avg") != std::string::npos) v.push_back(b.value());
+    }
+    return v;
+  };
+  std::vector<torch::Tensor> g_trackers = trackers(*g), d_trackers = trackers(*d);
   torch::optim::Adam g_opt(
       g->parameters(),
       torch::optim::AdamOptions(o.g_lr).betas({o.adam_beta1, o.adam_beta2}).eps(1e-8));
@@ -591,6 +635,12 @@ TrainSummary RunTrain(const TrainOptions& o) {
     st.tick = static_cast<int>(ReadInt(archive, "tick"));
     log("resumed from " + latest + " at step " + std::to_string(st.step));
   }
+  {
+    auto all = floating(*g), ema = floating(*g_ema), disc = floating(*d);
+    all.insert(all.end(), ema.begin(), ema.end());
+    all.insert(all.end(), disc.begin(), disc.end());
+    dp.Broadcast(all);
+  }
   log("Gaussians: face " + std::to_string(g->config().face_texels) + ", hair " +
       std::to_string(g->config().hair_texels) + "; initial scales " +
       std::to_string(g->config().face_scale_init_mm) + " / " +
@@ -603,7 +653,7 @@ TrainSummary RunTrain(const TrainOptions& o) {
   const double ema_nimg_base = (o.ema_kimg < 0 ? o.batch * 10.0 / 32.0 : o.ema_kimg) * 1000.0;
 
   EvalSet eval;
-  const bool do_eval = !o.eval_seeds.empty() && o.eval_cameras > 0;
+  const bool do_eval = main_rank && !o.eval_seeds.empty() && o.eval_cameras > 0;
   if (do_eval && st.step < total_steps) {
     Timer t;
     eval = MakeEvalSet(o);
@@ -612,15 +662,18 @@ TrainSummary RunTrain(const TrainOptions& o) {
   }
 
   BatchLoader loader(dataset, o.image_res, o.batch, static_cast<uint64_t>(o.seed), st.step,
-                     o.loader_threads, o.prefetch_batches);
+                     o.loader_threads, o.prefetch_batches, slice_begin, local_batch);
   std::map<std::string, double> sums;
   long tick_steps = 0;
   Timer tick_timer, run_timer;
   TrainSummary summary;
   Progress progress("train steps", total_steps - st.step);
   const long first_step = st.step;
-  std::ofstream stats_file(out / "stats.jsonl", std::ios::app);
-  std::ofstream metrics_file(out / "metric-fidelity.jsonl", std::ios::app);
+  std::ofstream stats_file, metrics_file;
+  if (main_rank) {
+    stats_file.open(out / "stats.jsonl", std::ios::app);
+    metrics_file.open(out / "metric-fidelity.jsonl", std::ios::app);
+  }
   auto snapshot_name = [&](const char* stem, const char* ext) {
     char name[64];
     std::snprintf(name, sizeof(name), "%s%06ld%s", stem, st.nimg / 1000, ext);
@@ -629,9 +682,9 @@ TrainSummary RunTrain(const TrainOptions& o) {
 
   while (st.step < total_steps) {
     TrainBatch b = loader.Next();
-    if (st.step == 0) WriteRealsGrid(b, out / "reals.png");
+    if (st.step == 0 && main_rank) WriteRealsGrid(b, out / "reals.png");
     SeedStep(o.seed, st.step);
-    const int64_t bs = b.z.size(0);
+    const int64_t bs = o.batch;  // the global batch; this process holds local_batch of it
     const double kimg = st.nimg / 1000.0;
     auto z = b.z.to(device), labels = b.labels.to(device);
     auto real_rgb = b.rgb.to(device), real_mask = b.mask.to(device), real_seg = b.seg.to(device);
@@ -639,10 +692,15 @@ TrainSummary RunTrain(const TrainOptions& o) {
     // Generator pose conditioning: the mapping sees another sample's camera with probability p.
     const double ramp = o.gpc_ramp_kimg > 0 ? std::max(0.0, 1.0 - kimg / o.gpc_ramp_kimg) : 0.0;
     const double swap_p = o.gpc_prob + (1.0 - o.gpc_prob) * ramp;
-    auto swap = (torch::rand({bs, 1}) < swap_p).to(device);
-    auto c_cond = torch::where(swap, labels.roll(1, 0), labels);
+    // Random draws are made for the global batch and sliced, so that any number of processes
+    // sees the draws of one process.
+    auto swap = (torch::rand({bs, 1}).narrow(0, slice_begin, local_batch) < swap_p).to(device);
+    auto c_cond = torch::where(swap, b.rolled_labels.to(device), labels);
     SynthesisControl control;
-    control.drop_face = (torch::rand({bs}) < o.face_drop_prob).to(device);
+    control.drop_face =
+        (torch::rand({bs}).narrow(0, slice_begin, local_batch) < o.face_drop_prob).to(device);
+    control.noise_offset = slice_begin;
+    control.noise_batch = bs;
     const double blur_sigma = o.blur_fade_kimg > 0
                                   ? o.blur_init_sigma * std::max(0.0, 1.0 - kimg / o.blur_fade_kimg)
                                   : 0.0;
@@ -680,6 +738,7 @@ TrainSummary RunTrain(const TrainOptions& o) {
     sums["G/total"] += g_loss.item<double>();
     g_opt.zero_grad();
     g_loss.backward();
+    dp.AverageGradients(g->parameters());
     g_opt.step();
     SetRequiresGrad(*d, true);
 
@@ -702,8 +761,12 @@ TrainSummary RunTrain(const TrainOptions& o) {
         sums["D/r1_count"] += 1.0;
       }
       d_loss.backward();
+      dp.AverageGradients(d->parameters());
       d_opt.step();
     }
+
+    dp.AverageTensors(g_trackers);
+    dp.AverageTensors(d_trackers);
 
     // ---- EMA ----
     st.nimg += bs;
@@ -719,6 +782,13 @@ TrainSummary RunTrain(const TrainOptions& o) {
     if (tick_steps >= steps_per_tick || done) {
       ++st.tick;
       const double secs = tick_timer.Seconds();
+      if (dp.active()) {  // loss statistics of the global batch
+        std::vector<torch::Tensor> values;
+        for (auto& [name, sum] : sums) values.push_back(torch::full({1}, sum, torch::kDouble));
+        dp.AverageTensors(values);
+        size_t i = 0;
+        for (auto& [name, sum] : sums) sum = values[i++].item<double>();
+      }
       Json line;
       line["tick"] = st.tick;
       line["step"] = st.step;
@@ -736,7 +806,7 @@ TrainSummary RunTrain(const TrainOptions& o) {
       line["blur_sigma"] = blur_sigma;
       line["gpc_swap_prob"] = swap_p;
       line["timestamp"] = NowUtcIso8601();
-      stats_file << line.dump() << std::endl;
+      if (main_rank) stats_file << line.dump() << std::endl;
       summary.final_stats = line;
       char text[256];
       std::snprintf(text, sizeof(text),
@@ -749,7 +819,7 @@ TrainSummary RunTrain(const TrainOptions& o) {
       log(text);
       sums.clear();
       tick_steps = 0;
-      if (st.tick % o.snapshot_ticks == 0 || done) {
+      if ((st.tick % o.snapshot_ticks == 0 || done) && main_rank) {
         WriteFakesGrid(g_ema, o, snapshot_name("fakes", ".png"), device);
         if (do_eval) {
           Json m = EvaluateFidelity(g_ema, eval, o, device);

@@ -8,6 +8,7 @@
 
 #include "base/fileio.h"
 #include "geom/pca.h"
+#include "model/distributed.h"
 #include "model/generator.h"
 
 namespace gh::model {
@@ -111,7 +112,12 @@ struct TrainSummary {
   Json final_metrics;         // the last metric-fidelity.jsonl line (empty if none)
 };
 
+// Trains as one process of the data-parallel job that the environment describes (torchrun or
+// Slurm variables, see DistributedEnvFromEnvironment; a single process when they are absent).
 TrainSummary RunTrain(const TrainOptions& options);
+// Trains as process env.rank of env.world_size: each takes its slice of every global batch
+// (options.batch must be a multiple of world_size), gradients are averaged, rank 0 writes files.
+TrainSummary RunTrain(const TrainOptions& options, const DistributedEnv& env);
 
 // The generator architecture of the options (sizes of the assets are filled in later).
 GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& options);

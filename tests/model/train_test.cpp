@@ -1,11 +1,12 @@
 // Training: a tiny run overfits one subject, resume equals an unbroken run, bad inputs refused.
+#include "model/train.h"
+
 #include <gtest/gtest.h>
 
 #include <fstream>
 
 #include "base/error.h"
 #include "fixture.h"
-#include "model/train.h"
 #include "test_util.h"
 
 namespace gh::model {
@@ -32,9 +33,7 @@ class TrainTest : public ::testing::Test {
 };
 test::TempDir* TrainTest::dir_ = nullptr;
 
-// Disabled until issue 6 is finished: in 200 steps the RGB L1 falls 2.7x (0.207 -> 0.076), short of
-// the 3x this test asks for, and the run takes minutes on 2 cores.
-TEST_F(TrainTest, DISABLED_TinyRunOverfitsOneSubject) {
+TEST_F(TrainTest, TinyRunOverfitsOneSubject) {
   TrainOptions o = test::TinyTrainOptions(dir_->path() / "one", (dir_->path() / "fit").string());
   o.adversarial = false;  // reconstruction only: the loss has to fall steadily
   o.threads = 2;
@@ -116,24 +115,23 @@ TEST_F(TrainTest, BadInputsAreRefused) {
     EXPECT_THROW(RunTrain(m), InputError);
   }
   {
+    // A dataset whose images are corrupt: the first batch that reads one stops the run with an
+    // InputError naming the file (raised on a loader thread, rethrown in the training loop).
+    const fs::path d = dir_->path() / "corrupt";
+    fs::copy(root / "data", d, fs::copy_options::recursive);
+    for (const auto& f : fs::directory_iterator(d / "images"))
+      std::ofstream(f.path()) << "not a png";
+    TrainOptions m = o;
+    m.data = d.string();
+    m.out = (dir_->path() / "bad_corrupt").string();
+    EXPECT_THROW(RunTrain(m), InputError);
+  }
+  {
     TrainOptions m = o;
     m.resume = true;
     m.out = (dir_->path() / "nothing_to_resume").string();
     EXPECT_THROW(RunTrain(m), InputError);
   }
-}
-
-// Disabled until issue 6 is finished: a corrupt image in the data set is not refused yet (the
-// background loader does not surface the read error as an InputError).
-TEST_F(TrainTest, DISABLED_CorruptDatasetImageIsRefused) {
-  const fs::path root = dir_->path() / "one";
-  TrainOptions o = test::TinyTrainOptions(root, (dir_->path() / "bad_corrupt").string());
-  o.total_kimg = 0.004;
-  const fs::path d = dir_->path() / "corrupt";
-  fs::copy(root / "data", d, fs::copy_options::recursive);
-  std::ofstream(d / "images" / "000000.png") << "not a png";
-  o.data = d.string();
-  EXPECT_THROW(RunTrain(o), InputError);
 }
 
 TEST(TrainOptionsCheck, NamesTheBadField) {

@@ -1,0 +1,155 @@
+#include "model/distributed.h"
+
+#include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
+#include <torch/csrc/distributed/c10d/TCPStore.hpp>
+#ifdef USE_C10D_NCCL
+#include <torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp>
+#endif
+
+#include <chrono>
+#include <cstdlib>
+
+#include "base/error.h"
+
+namespace gh::model {
+
+namespace {
+
+// An integer environment variable, or `fallback` when unset.
+int EnvInt(const char* name, int fallback) {
+  const char* text = std::getenv(name);
+  if (!text || !*text) return fallback;
+  char* end = nullptr;
+  const long v = std::strtol(text, &end, 10);
+  if (*end != '\0') {
+    throw OptionError(name, std::string("environment variable is not an integer: '") + text + "'");
+  }
+  return static_cast<int>(v);
+}
+
+bool EnvSet(const char* name) {
+  const char* text = std::getenv(name);
+  return text && *text;
+}
+
+}  // namespace
+
+DistributedEnv DistributedEnvFromEnvironment() {
+  DistributedEnv env;
+  if (EnvSet("WORLD_SIZE")) {  // torchrun and friends
+    env.world_size = EnvInt("WORLD_SIZE", 1);
+    env.rank = EnvInt("RANK", 0);
+    env.local_rank = EnvInt("LOCAL_RANK", 0);
+  } else if (EnvSet("SLURM_NTASKS")) {  // srun
+    env.world_size = EnvInt("SLURM_NTASKS", 1);
+    env.rank = EnvInt("SLURM_PROCID", 0);
+    env.local_rank = EnvInt("SLURM_LOCALID", 0);
+  }
+  if (EnvSet("MASTER_ADDR")) env.master_addr = std::getenv("MASTER_ADDR");
+  env.master_port = EnvInt("MASTER_PORT", env.master_port);
+  GH_CHECK_OPTION(env.world_size >= 1, "WORLD_SIZE", "must be at least 1");
+  GH_CHECK_OPTION(env.rank >= 0 && env.rank < env.world_size, "RANK",
+                  "must lie in [0, WORLD_SIZE) (got " + std::to_string(env.rank) + " of " +
+                      std::to_string(env.world_size) + ")");
+  GH_CHECK_OPTION(env.master_port > 0 && env.master_port < 65536, "MASTER_PORT",
+                  "must be a TCP port");
+  return env;
+}
+
+struct DataParallel::Impl {
+  c10::intrusive_ptr<c10d::Store> store;
+  c10::intrusive_ptr<c10d::ProcessGroup> group;
+};
+
+DataParallel::DataParallel(const DistributedEnv& env, const torch::Device& device) : env_(env) {
+  GH_CHECK_OPTION(env.world_size >= 1 && env.rank >= 0 && env.rank < env.world_size, "RANK",
+                  "must lie in [0, WORLD_SIZE)");
+  if (env.world_size == 1) return;
+  impl_ = std::make_unique<Impl>();
+  const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(env.timeout_s * 1000.0));
+  c10d::TCPStoreOptions store_options;
+  store_options.port = static_cast<uint16_t>(env.master_port);
+  store_options.isServer = env.rank == 0;
+  store_options.numWorkers = static_cast<size_t>(env.world_size);
+  store_options.waitWorkers = true;
+  store_options.timeout = timeout;
+  try {
+    impl_->store = c10::make_intrusive<c10d::TCPStore>(env.master_addr, store_options);
+    if (device.is_cuda()) {
+#ifdef USE_C10D_NCCL
+      auto options = c10d::ProcessGroupNCCL::Options::create();
+      options->timeout = timeout;
+      impl_->group = c10::make_intrusive<c10d::ProcessGroupNCCL>(impl_->store, env.rank,
+                                                                 env.world_size, options);
+#else
+      throw OptionError("device", "cuda data parallelism needs a LibTorch built with NCCL");
+#endif
+    } else {
+      auto options = c10d::ProcessGroupGloo::Options::create(timeout);
+      // On one machine the loopback interface; across nodes the interface of this host's name.
+      const bool local = env.master_addr == "127.0.0.1" || env.master_addr == "localhost";
+      options->devices.push_back(local
+                                     ? c10d::ProcessGroupGloo::createDeviceForHostname("127.0.0.1")
+                                     : c10d::ProcessGroupGloo::createDefaultDevice());
+      impl_->group = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, env.rank,
+                                                                 env.world_size, options);
+    }
+  } catch (const OptionError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw Error("data parallel rendezvous at " + env.master_addr + ":" +
+                std::to_string(env.master_port) + " (rank " + std::to_string(env.rank) + " of " +
+                std::to_string(env.world_size) + ") failed: " + e.what());
+  }
+}
+
+DataParallel::~DataParallel() = default;
+
+void DataParallel::AverageTensors(const std::vector<torch::Tensor>& tensors) {
+  if (!active() || tensors.empty()) return;
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> flat_parts;
+  for (const auto& t : tensors) flat_parts.push_back(t.reshape({-1}).to(torch::kFloat));
+  std::vector<torch::Tensor> buffer = {torch::cat(flat_parts).contiguous()};
+  impl_->group->allreduce(buffer)->wait();
+  buffer[0].div_(static_cast<double>(env_.world_size));
+  int64_t offset = 0;
+  for (const auto& t : tensors) {
+    const int64_t n = t.numel();
+    t.copy_(buffer[0].narrow(0, offset, n).view(t.sizes()));
+    offset += n;
+  }
+}
+
+void DataParallel::AverageGradients(const std::vector<torch::Tensor>& params) {
+  if (!active()) return;
+  std::vector<torch::Tensor> grads;
+  for (const auto& p : params) {
+    if (!p.requires_grad()) continue;
+    if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+    grads.push_back(p.grad());
+  }
+  AverageTensors(grads);
+}
+
+void DataParallel::Broadcast(const std::vector<torch::Tensor>& tensors) {
+  if (!active() || tensors.empty()) return;
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> flat_parts;
+  for (const auto& t : tensors) flat_parts.push_back(t.reshape({-1}).to(torch::kDouble));
+  std::vector<torch::Tensor> buffer = {torch::cat(flat_parts).contiguous()};
+  impl_->group->broadcast(buffer)->wait();
+  int64_t offset = 0;
+  for (const auto& t : tensors) {
+    const int64_t n = t.numel();
+    t.copy_(buffer[0].narrow(0, offset, n).view(t.sizes()));
+    offset += n;
+  }
+}
+
+void DataParallel::Barrier() {
+  if (!active()) return;
+  impl_->group->barrier()->wait();
+}
+
+}  // namespace gh::model
