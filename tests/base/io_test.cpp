@@ -43,8 +43,8 @@ TEST(Manifest, RejectsCorruptWrongFormatAndWrongVersion) {
   WriteJsonAtomic(dir / "future.json", MakeManifest("3dgh.test", 9));
   WriteRaw(dir / "noversion.json", "{\"format\": \"3dgh.test\"}");
   WriteRaw(dir / "overflow.json", "{\"format\": \"3dgh.test\", \"version\": 1e999}");
-  for (const char* name :
-       {"corrupt.json", "other.json", "future.json", "noversion.json", "overflow.json", "missing.json"}) {
+  for (const char* name : {"corrupt.json", "other.json", "future.json", "noversion.json",
+                           "overflow.json", "missing.json"}) {
     try {
       ReadManifest(dir / name, "3dgh.test", 1, 2);
       ADD_FAILURE() << name << " accepted";
