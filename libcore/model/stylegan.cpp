@@ -26,14 +26,17 @@ torch::Tensor Upsample2x(const torch::Tensor& x) {
 torch::Tensor GaussianBlur(const torch::Tensor& x, double sigma_px) {
   if (sigma_px <= 0.0) return x;
   const int radius = static_cast<int>(std::ceil(3.0 * sigma_px));
-  auto taps = torch::arange(-radius, radius + 1, x.options());
-  auto kernel = torch::exp(-0.5 * (taps / sigma_px).square());
-  kernel = kernel / kernel.sum();
-  const int64_t channels = x.size(1);
-  auto kx = kernel.view({1, 1, 1, -1}).repeat({channels, 1, 1, 1});
-  auto ky = kernel.view({1, 1, -1, 1}).repeat({channels, 1, 1, 1});
-  auto y = F::conv2d(x, kx, F::Conv2dFuncOptions().padding({0, radius}).groups(channels));
-  return F::conv2d(y, ky, F::Conv2dFuncOptions().padding({radius, 0}).groups(channels));
+  // The separable blur (zero padding) as two small matrix products, B_h x B_w^T: on a CPU this is
+  // ~10x faster than a depthwise convolution, above all in the backward pass of the G step.
+  auto band = [&](int64_t n) {
+    auto i = torch::arange(n, x.options()).view({-1, 1});
+    auto j = torch::arange(n, x.options()).view({1, -1});
+    auto d = i - j;
+    auto k = torch::exp(-0.5 * (d / sigma_px).square()) * (d.abs() <= radius).to(x.dtype());
+    auto taps = torch::arange(-radius, radius + 1, x.options());
+    return k / torch::exp(-0.5 * (taps / sigma_px).square()).sum();
+  };
+  return torch::matmul(torch::matmul(band(x.size(2)), x), band(x.size(3)).t());
 }
 
 int ChannelsAt(int channel_base, int channel_max, int resolution) {

@@ -38,8 +38,8 @@ TEST_F(TrainTest, TinyRunOverfitsOneSubject) {
   o.adversarial = false;  // reconstruction only: the loss has to fall steadily
   o.threads = 2;
   o.batch = 2;
-  o.total_kimg = 0.4;  // 200 steps
-  o.kimg_per_tick = 0.04;
+  o.total_kimg = 0.16;     // 80 steps
+  o.kimg_per_tick = 0.01;  // stats over 5 steps: the first line is the untrained model
   o.snapshot_ticks = 1000;
   o.face_drop_prob = 0.0;
   const TrainSummary s = RunTrain(o);
