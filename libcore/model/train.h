@@ -5,6 +5,7 @@
 // metric-fidelity.jsonl. `resume` continues from the newest snapshot exactly.
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "base/fileio.h"
 #include "geom/pca.h"
@@ -15,15 +16,16 @@ namespace gh::model {
 
 struct TrainOptions {
   // Inputs and outputs.
-  std::string data;            // dataset folder (dataset.json, images/, masks/, segs/, latents.npy)
-  std::string templates;       // templates folder (face.obj, hair.obj, manifest.json)
-  std::string pca;             // hair PCA folder (pca.json + .npy)
-  std::string out;             // run folder (created; must hold no snapshot unless resume)
-  std::string profile;         // name of the profile these options came from (recorded only)
-  bool resume = false;         // continue from the newest network-snapshot-*.pt in `out`
-  std::string device = "cpu";  // torch device: cpu or cuda
-  int threads = 2;             // CPU threads for torch and the splatting kernels
-  int seed = 0;                // seed of initialisation, batches, noise, pose swapping, CFG drop
+  std::string data;       // dataset folder (dataset.json, images/, masks/, segs/, latents.npy)
+  std::string templates;  // templates folder (face.obj, hair.obj, manifest.json)
+  std::string pca;        // hair PCA folder (pca.json + .npy)
+  std::string out;        // run folder (created; must hold no snapshot unless resume)
+  std::string profile;    // name of the profile these options came from (recorded only)
+  std::vector<std::string> deviations;  // a profile's departures from the paper, with reasons
+  bool resume = false;                  // continue from the newest network-snapshot-*.pt in `out`
+  std::string device = "cpu";           // torch device: cpu or cuda
+  int threads = 2;                      // CPU threads for torch and the splatting kernels
+  int seed = 0;  // seed of initialisation, batches, noise, pose swapping, CFG drop
 
   // Generator architecture (see GeneratorConfig).
   int w_dim = 512;                     // dimensions of each of w_hair and w_face
@@ -91,8 +93,8 @@ struct TrainOptions {
   void Check() const;
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(
-    TrainOptions, data, templates, pca, out, profile, resume, device, threads, seed, w_dim,
-    mapping_layers, texture_res, g_channel_base, g_channel_max, use_noise, attention_tokens,
+    TrainOptions, data, templates, pca, out, profile, deviations, resume, device, threads, seed,
+    w_dim, mapping_layers, texture_res, g_channel_base, g_channel_max, use_noise, attention_tokens,
     attention_heads, face_offset_clamp_mm, hair_offset_clamp_mm, scale_cap_mm, scale_init_mm,
     image_res, d_channel_base, d_channel_max, d_cmap_dim, d_mapping_layers, mbstd_group, batch,
     total_kimg, g_lr, d_lr, adam_beta1, adam_beta2, r1_gamma, r1_interval, ema_kimg, ema_rampup,
