@@ -5,7 +5,7 @@ PKGS=(
   build-essential cmake ninja-build pkg-config clang-format
   libeigen3-dev libcgal-dev libgmp-dev libmpfr-dev libopenmesh-dev libopenimageio-dev
   libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
-  libtorch-dev libopenblas0-pthread libopenblas-dev
+  libtorch-dev libgloo-dev libopenblas0-pthread libopenblas-dev
 )
 missing=()
 for p in "${PKGS[@]}"; do
