@@ -2,7 +2,8 @@
 // hand-written backward passes. Layout and thresholds follow gsplat (../shared/notes/splatting.md).
 // GCC if-converts the float selects of the pixel loops (and so vectorises them) only when it may
 // assume no traps, no NaNs and no signed zeros; otherwise the scalar fallback runs, ~10x slower.
-// Inputs must therefore be finite (a NaN Gaussian renders unpredictably rather than as nothing).
+// The projection (projection.cpp, IEEE semantics) culls every Gaussian with a non-finite parameter,
+// so only finite values reach this file.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC optimize("no-trapping-math", "no-signed-zeros", "finite-math-only")
 #endif
@@ -12,28 +13,22 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cstring>
 #include <limits>
 #include <numeric>
 #include <vector>
 
 #include "base/error.h"
 #include "splat/fast_exp.h"
+#include "splat/projection.h"
 
 namespace gh::splat {
 namespace {
 
 constexpr int kTile = kSplatTileSize;
 constexpr int kTilePixels = kTile * kTile;
-constexpr int kParams = 6;  // compact_params columns
-
-template <typename T>
-using Mat3 = Eigen::Matrix<T, 3, 3>;
-template <typename T>
-using Vec3 = Eigen::Matrix<T, 3, 1>;
-template <typename T>
-using Mat2 = Eigen::Matrix<T, 2, 2>;
-template <typename T>
-using Mat23 = Eigen::Matrix<T, 2, 3>;
+constexpr int kGradParams = 6;  // gradient slots per Gaussian before the features: x, y, a, b, c, o
+constexpr int kParams = 8;      // compact_params columns: those six, then the first and last row
 
 int NumThreads() { return std::max(1, at::get_num_threads()); }
 
@@ -48,214 +43,28 @@ inline T Max(T a, T b) {
   return a < b ? b : a;
 }
 
-// One image's camera in pixels, with gsplat's clamp of the projected direction to the field of view
-// plus 30% (keeps the Jacobian of Gaussians far outside the image bounded).
+// Whether the splat's extent ellipse d^T C d <= extent^2 (C the conic) reaches the rectangle of the
+// tile's pixel centres. The quadratic is convex: its minimum over the rectangle is at the mean when
+// the mean is inside, else on one of the four edges, where it is a 1D quadratic. Slack as for the
+// pixel rectangle (0.01 px, and 0.1% on the level), so no pixel with alpha >= 1/255 is missed.
 template <typename T>
-struct PixelCamera {
-  Mat3<T> cam_from_world_rotation;
-  Vec3<T> cam_from_world_translation;
-  T fx, fy, cx, cy;
-  T lim_x_pos, lim_x_neg, lim_y_pos, lim_y_neg;
-};
-
-template <typename T>
-PixelCamera<T> MakePixelCamera(const T* world_from_cam, const T* k_norm, int width, int height) {
-  PixelCamera<T> cam;
-  Mat3<T> rotation;
-  Vec3<T> centre;
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) rotation(r, c) = world_from_cam[4 * r + c];
-    centre(r) = world_from_cam[4 * r + 3];
-  }
-  // world_from_cam is rigid: its inverse is the transpose.
-  cam.cam_from_world_rotation = rotation.transpose();
-  cam.cam_from_world_translation = -(cam.cam_from_world_rotation * centre);
-  cam.fx = k_norm[0] * width;
-  cam.cx = k_norm[2] * width;
-  cam.fy = k_norm[4] * height;
-  cam.cy = k_norm[5] * height;
-  const T tan_fovx = T(0.5) * width / cam.fx;
-  const T tan_fovy = T(0.5) * height / cam.fy;
-  cam.lim_x_pos = (width - cam.cx) / cam.fx + T(kSplatFovClampFraction) * tan_fovx;
-  cam.lim_x_neg = cam.cx / cam.fx + T(kSplatFovClampFraction) * tan_fovx;
-  cam.lim_y_pos = (height - cam.cy) / cam.fy + T(kSplatFovClampFraction) * tan_fovy;
-  cam.lim_y_neg = cam.cy / cam.fy + T(kSplatFovClampFraction) * tan_fovy;
-  return cam;
-}
-
-template <typename T>
-Mat3<T> RotationFromUnitQuat(T w, T x, T y, T z) {
-  Mat3<T> r;
-  r << 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),  //
-      2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),   //
-      2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y);
-  return r;
-}
-
-// Intermediates of one Gaussian's projection, shared by the forward and backward passes.
-template <typename T>
-struct Projection {
-  T quat_norm;
-  T qw, qx, qy, qz;  // normalised quaternion
-  Mat3<T> rotation;  // world_from_gaussian
-  Mat3<T> m;         // rotation * diag(scale)
-  Mat3<T> cov_cam;   // camera-frame 3D covariance
-  Vec3<T> mean_cam;
-  T u, v;  // clamped x/z, y/z
-  bool u_clamped, v_clamped;
-  Mat23<T> jacobian;
-  T cov_a, cov_b, cov_c;  // 2D covariance after dilation
-  T det;
-};
-
-// Returns false when the Gaussian is culled by the depth range.
-template <typename T>
-bool ProjectCore(const PixelCamera<T>& cam, const T* mean, const T* quat, const T* scale,
-                 const RasterSettings& settings, Projection<T>* p) {
-  const Vec3<T> mean_world(mean[0], mean[1], mean[2]);
-  p->mean_cam = cam.cam_from_world_rotation * mean_world + cam.cam_from_world_translation;
-  const T z = p->mean_cam.z();
-  if (!(z >= T(settings.near_plane) && z <= T(settings.far_plane))) return false;
-  const T norm =
-      std::sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]);
-  p->quat_norm = norm;
-  if (norm > T(0)) {
-    p->qw = quat[0] / norm;
-    p->qx = quat[1] / norm;
-    p->qy = quat[2] / norm;
-    p->qz = quat[3] / norm;
-  } else {  // a zero quaternion is read as the identity rotation
-    p->qw = 1;
-    p->qx = p->qy = p->qz = 0;
-  }
-  p->rotation = RotationFromUnitQuat(p->qw, p->qx, p->qy, p->qz);
-  p->m = p->rotation * Vec3<T>(scale[0], scale[1], scale[2]).asDiagonal();
-  const Mat3<T> m_cam = cam.cam_from_world_rotation * p->m;
-  p->cov_cam = m_cam * m_cam.transpose();
-  const T x_over_z = p->mean_cam.x() / z;
-  const T y_over_z = p->mean_cam.y() / z;
-  p->u = Min(cam.lim_x_pos, Max(-cam.lim_x_neg, x_over_z));
-  p->v = Min(cam.lim_y_pos, Max(-cam.lim_y_neg, y_over_z));
-  p->u_clamped = p->u != x_over_z;
-  p->v_clamped = p->v != y_over_z;
-  p->jacobian << cam.fx / z, 0, -cam.fx * p->u / z,  //
-      0, cam.fy / z, -cam.fy * p->v / z;
-  const Mat2<T> cov2d = p->jacobian * p->cov_cam * p->jacobian.transpose();
-  p->cov_a = cov2d(0, 0) + T(settings.eps2d);
-  p->cov_b = T(0.5) * (cov2d(0, 1) + cov2d(1, 0));
-  p->cov_c = cov2d(1, 1) + T(settings.eps2d);
-  p->det = p->cov_a * p->cov_c - p->cov_b * p->cov_b;
-  return true;
-}
-
-// Screen-space result of one Gaussian: pixel mean, conic, depth and its tile rectangle.
-template <typename T>
-struct Splat {
-  T mean_x, mean_y, conic_a, conic_b, conic_c, opacity, depth;
-  int32_t tile_x0, tile_y0, tile_x1, tile_y1;  // inclusive tile range
-};
-
-template <typename T>
-bool ProjectGaussian(const PixelCamera<T>& cam, const T* mean, const T* quat, const T* scale,
-                     T opacity, const RasterSettings& settings, Splat<T>* out) {
-  if (!(opacity >= T(kSplatMinAlpha))) return false;
-  Projection<T> p;
-  if (!ProjectCore(cam, mean, quat, scale, settings, &p)) return false;
-  if (!(p.det > T(0))) return false;
-  const T z = p.mean_cam.z();
-  out->mean_x = cam.fx * p.mean_cam.x() / z + cam.cx;
-  out->mean_y = cam.fy * p.mean_cam.y() / z + cam.cy;
-  out->conic_a = p.cov_c / p.det;
-  out->conic_b = -p.cov_b / p.det;
-  out->conic_c = p.cov_a / p.det;
-  out->opacity = opacity;
-  out->depth = z;
-  // Beyond this many standard deviations alpha = opacity * exp(-sigma) is below 1/255.
-  const T extent = Min(T(kSplatMaxSigmas), std::sqrt(T(2) * std::log(opacity / T(kSplatMinAlpha))));
-  const T radius_x = extent * std::sqrt(p.cov_a);
-  const T radius_y = extent * std::sqrt(p.cov_c);
-  // Pixels whose centre j + 0.5 lies within the extent, with 0.01 px of slack for rounding.
+bool TileTouched(const Splat<T>& s, int tile_x, int tile_y) {
   const T slack = T(0.01);
-  const T col0 = std::ceil(out->mean_x - radius_x - T(0.5) - slack);
-  const T col1 = std::floor(out->mean_x + radius_x - T(0.5) + slack);
-  const T row0 = std::ceil(out->mean_y - radius_y - T(0.5) - slack);
-  const T row1 = std::floor(out->mean_y + radius_y - T(0.5) + slack);
-  const int width = settings.width, height = settings.height;
-  if (!(col1 >= 0 && row1 >= 0 && col0 <= width - 1 && row0 <= height - 1)) return false;
-  out->tile_x0 = static_cast<int32_t>(Max(T(0), col0)) / kTile;
-  out->tile_y0 = static_cast<int32_t>(Max(T(0), row0)) / kTile;
-  out->tile_x1 = static_cast<int32_t>(Min(T(width - 1), col1)) / kTile;
-  out->tile_y1 = static_cast<int32_t>(Min(T(height - 1), row1)) / kTile;
-  return true;
-}
-
-// Backward of ProjectGaussian's pixel mean, conic and depth to mean, quaternion and scale.
-template <typename T>
-void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* quat,
-                             const T* scale, const RasterSettings& settings, T grad_mean_x,
-                             T grad_mean_y, T grad_conic_a, T grad_conic_b, T grad_conic_c,
-                             T grad_depth, T* grad_mean, T* grad_quat, T* grad_scale) {
-  Projection<T> p;
-  ProjectCore(cam, mean, quat, scale, settings, &p);
-  const T z = p.mean_cam.z();
-  const T x = p.mean_cam.x(), y = p.mean_cam.y();
-  // Conic = Cov^-1: dL/dCov = -Conic G Conic, G the gradient of the symmetric conic matrix (the
-  // off-diagonal conic term appears twice in it, hence the half).
-  Mat2<T> conic;
-  conic << p.cov_c / p.det, -p.cov_b / p.det, -p.cov_b / p.det, p.cov_a / p.det;
-  Mat2<T> g_conic;
-  g_conic << grad_conic_a, T(0.5) * grad_conic_b, T(0.5) * grad_conic_b, grad_conic_c;
-  const Mat2<T> g_cov2d = -conic * g_conic * conic;
-  // Cov2d = J W J^T (+ eps I): dW = J^T G J, dJ = 2 G J W (G and W symmetric).
-  const Mat3<T> g_cov_cam = p.jacobian.transpose() * g_cov2d * p.jacobian;
-  const Mat23<T> g_jac = T(2) * g_cov2d * p.jacobian * p.cov_cam;
-  Vec3<T> g_mean_cam(
-      cam.fx / z * grad_mean_x, cam.fy / z * grad_mean_y,
-      -cam.fx * x / (z * z) * grad_mean_x - cam.fy * y / (z * z) * grad_mean_y + grad_depth);
-  // J = [[fx/z, 0, -fx u/z], [0, fy/z, -fy v/z]] with u = clamp(x/z), v = clamp(y/z).
-  g_mean_cam.z() += -cam.fx / (z * z) * g_jac(0, 0) - cam.fy / (z * z) * g_jac(1, 1) +
-                    cam.fx * p.u / (z * z) * g_jac(0, 2) + cam.fy * p.v / (z * z) * g_jac(1, 2);
-  const T g_u = -cam.fx / z * g_jac(0, 2);
-  const T g_v = -cam.fy / z * g_jac(1, 2);
-  if (!p.u_clamped) {
-    g_mean_cam.x() += g_u / z;
-    g_mean_cam.z() += -g_u * x / (z * z);
+  const T x_lo = T(tile_x * kTile) + T(0.5) - slack - s.mean_x;
+  const T x_hi = T(tile_x * kTile + kTile) - T(0.5) + slack - s.mean_x;
+  const T y_lo = T(tile_y * kTile) + T(0.5) - slack - s.mean_y;
+  const T y_hi = T(tile_y * kTile + kTile) - T(0.5) + slack - s.mean_y;
+  if (x_lo <= 0 && x_hi >= 0 && y_lo <= 0 && y_hi >= 0) return true;
+  const T a = s.conic_a, b = s.conic_b, c = s.conic_c;
+  const T level = s.extent_sq * T(1.001);
+  auto q = [&](T dx, T dy) { return a * dx * dx + T(2) * b * dx * dy + c * dy * dy; };
+  for (const T dx : {x_lo, x_hi}) {
+    if (q(dx, Min(y_hi, Max(y_lo, -b * dx / c))) <= level) return true;
   }
-  if (!p.v_clamped) {
-    g_mean_cam.y() += g_v / z;
-    g_mean_cam.z() += -g_v * y / (z * z);
+  for (const T dy : {y_lo, y_hi}) {
+    if (q(Min(x_hi, Max(x_lo, -b * dy / a)), dy) <= level) return true;
   }
-  const Mat3<T>& rcw = cam.cam_from_world_rotation;
-  const Vec3<T> g_mean_world = rcw.transpose() * g_mean_cam;
-  // W = Rcw M M^T Rcw^T: dM = (dW + dW^T) Rcw M in the camera frame, then back to the world.
-  const Mat3<T> g_sigma = rcw.transpose() * g_cov_cam * rcw;
-  const Mat3<T> g_m = (g_sigma + g_sigma.transpose()) * p.m;
-  Mat3<T> g_rot;
-  for (int j = 0; j < 3; ++j) {
-    grad_scale[j] = g_m.col(j).dot(p.rotation.col(j));
-    g_rot.col(j) = g_m.col(j) * scale[j];
-  }
-  const T w = p.qw, qx = p.qx, qy = p.qy, qz = p.qz;
-  const Mat3<T>& d = g_rot;
-  T g_w = 2 * (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) +
-               qx * d(2, 1));
-  T g_x = 2 * (qy * d(0, 1) + qz * d(0, 2) + qy * d(1, 0) - 2 * qx * d(1, 1) - w * d(1, 2) +
-               qz * d(2, 0) + w * d(2, 1) - 2 * qx * d(2, 2));
-  T g_y = 2 * (-2 * qy * d(0, 0) + qx * d(0, 1) + w * d(0, 2) + qx * d(1, 0) + qz * d(1, 2) -
-               w * d(2, 0) + qz * d(2, 1) - 2 * qy * d(2, 2));
-  T g_z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) - 2 * qz * d(1, 1) +
-               qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
-  for (int i = 0; i < 3; ++i) grad_mean[i] = g_mean_world(i);
-  if (p.quat_norm > T(0)) {
-    // Through q / |q|: remove the radial part, divide by |q|.
-    const T radial = w * g_w + qx * g_x + qy * g_y + qz * g_z;
-    grad_quat[0] = (g_w - w * radial) / p.quat_norm;
-    grad_quat[1] = (g_x - qx * radial) / p.quat_norm;
-    grad_quat[2] = (g_y - qy * radial) / p.quat_norm;
-    grad_quat[3] = (g_z - qz * radial) / p.quat_norm;
-  } else {
-    grad_quat[0] = grad_quat[1] = grad_quat[2] = grad_quat[3] = 0;
-  }
+  return false;
 }
 
 // Stable order of `ids` by increasing key.
@@ -374,11 +183,15 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       pr[3] = s.conic_b;
       pr[4] = s.conic_c;
       pr[5] = s.opacity;
+      pr[6] = T(s.row0);
+      pr[7] = T(s.row1);
       T* fe = feats + channels_ext * slot;
       for (int c = 0; c < channels; ++c) fe[c] = features[src * channels + c];
       fe[channels] = s.depth;
-      for (int ty = s.tile_y0; ty <= s.tile_y1; ++ty) {
-        for (int tx = s.tile_x0; tx <= s.tile_x1; ++tx) ++counts[int64_t(ty) * tiles_x + tx];
+      for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
+        for (int tx = s.col0 / kTile; tx <= s.col1 / kTile; ++tx) {
+          if (TileTouched(s, tx, ty)) ++counts[int64_t(ty) * tiles_x + tx];
+        }
       }
     }
   }
@@ -394,9 +207,11 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
     for (size_t k = 0; k < order[b].size(); ++k) {
       const int64_t slot = image_offsets[b] + k;
       const Splat<T>& s = splats[b * count + order[b][k]];
-      for (int ty = s.tile_y0; ty <= s.tile_y1; ++ty) {
-        for (int tx = s.tile_x0; tx <= s.tile_x1; ++tx) {
-          tile_lists[cursor[int64_t(ty) * tiles_x + tx]++] = static_cast<int32_t>(slot);
+      for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
+        for (int tx = s.col0 / kTile; tx <= s.col1 / kTile; ++tx) {
+          if (TileTouched(s, tx, ty)) {
+            tile_lists[cursor[int64_t(ty) * tiles_x + tx]++] = static_cast<int32_t>(slot);
+          }
         }
       }
     }
@@ -418,11 +233,13 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
 #pragma omp parallel num_threads(threads)
   {
     // Per-pixel state in fixed-size local arrays: the compiler then knows they do not alias and
-    // runs the vectorised loops (with pointers into one buffer it took the scalar fallback).
+    // runs the vectorised loops (with pointers into one buffer it took the scalar fallback). The
+    // pixel loops go one tile row at a time (8 floats, one AVX register) over the rows that the
+    // Gaussian's extent reaches.
     std::vector<T> acc_buffer(size_t(channels_ext) * kTilePixels);
     T* acc = acc_buffer.data();
-    alignas(64) T px[kTilePixels], py[kTilePixels], trans[kTilePixels], active[kTilePixels],
-        weight[kTilePixels];
+    alignas(64) T trans[kTilePixels], active[kTilePixels], weight[kTilePixels];
+    alignas(64) T px[kTile];
     alignas(64) int32_t last[kTilePixels];
 
 #pragma omp for schedule(dynamic)
@@ -430,10 +247,9 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       const int64_t b = job / num_tiles;
       const int tile = static_cast<int>(job % num_tiles);
       const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
+      for (int i = 0; i < kTile; ++i) px[i] = T(x0 + i) + T(0.5);
       for (int p = 0; p < kTilePixels; ++p) {
         const int x = x0 + p % kTile, y = y0 + p / kTile;
-        px[p] = T(x) + T(0.5);
-        py[p] = T(y) + T(0.5);
         trans[p] = 1;
         active[p] = (x < width && y < height) ? T(1) : T(0);
         last[p] = -1;
@@ -445,29 +261,39 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       for (int32_t k = 0; k < length; ++k) {
         const T* pr = params + kParams * int64_t(list[k]);
         const T mx = pr[0], my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
+        const int r0 = Max(static_cast<int>(pr[6]) - y0, 0);
+        const int r1 = Min(static_cast<int>(pr[7]) - y0, kTile - 1);
         int any = 0;
+        for (int r = r0; r <= r1; ++r) {
+          const T dy = my - (T(y0 + r) + T(0.5));
+          T* __restrict tr = trans + r * kTile;
+          T* __restrict ac = active + r * kTile;
+          T* __restrict we = weight + r * kTile;
+          int32_t* __restrict la = last + r * kTile;
 #pragma omp simd reduction(| : any)
-        for (int p = 0; p < kTilePixels; ++p) {
-          const T dx = mx - px[p], dy = my - py[p];
-          const T sigma = T(0.5) * (ca * dx * dx + cc * dy * dy) + cb * dx * dy;
-          const T alpha = Min(T(kSplatMaxAlpha), op * ExpNonPositive(-sigma));
-          const bool valid = (active[p] != T(0)) & (sigma >= T(0)) & (alpha >= T(kSplatMinAlpha));
-          const T next = trans[p] * (T(1) - alpha);
-          const bool stop = valid & (next <= T(kSplatMinTransmittance));
-          const bool contributes = valid & !stop;
-          active[p] = stop ? T(0) : active[p];
-          weight[p] = contributes ? alpha * trans[p] : T(0);
-          trans[p] = contributes ? next : trans[p];
-          last[p] = contributes ? k : last[p];
-          any |= static_cast<int>(contributes);
+          for (int i = 0; i < kTile; ++i) {
+            const T dx = mx - px[i];
+            const T sigma = T(0.5) * (ca * dx * dx + cc * dy * dy) + cb * dx * dy;
+            const T alpha = Min(T(kSplatMaxAlpha), op * ExpNonPositive(-sigma));
+            const bool valid = (ac[i] != T(0)) & (sigma >= T(0)) & (alpha >= T(kSplatMinAlpha));
+            const T next = tr[i] * (T(1) - alpha);
+            const bool stop = valid & (next <= T(kSplatMinTransmittance));
+            const bool contributes = valid & !stop;
+            ac[i] = stop ? T(0) : ac[i];
+            we[i] = contributes ? alpha * tr[i] : T(0);
+            tr[i] = contributes ? next : tr[i];
+            la[i] = contributes ? k : la[i];
+            any |= static_cast<int>(contributes);
+          }
         }
         if (any) {
           const T* fe = feats + channels_ext * int64_t(list[k]);
+          const int p0 = r0 * kTile, p1 = (r1 + 1) * kTile;
           for (int c = 0; c < channels_ext; ++c) {
             const T f = fe[c];
-            T* ac = acc + size_t(c) * kTilePixels;
+            T* __restrict ac = acc + size_t(c) * kTilePixels;
 #pragma omp simd
-            for (int p = 0; p < kTilePixels; ++p) ac[p] += weight[p] * f;
+            for (int p = p0; p < p1; ++p) ac[p] += weight[p] * f;
           }
         }
         if ((k & 15) == 15) {
@@ -534,23 +360,28 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
   const int32_t* last_contributor = state.last_contributor.data_ptr<int32_t>();
   const T* background = in.background.data_ptr<T>();
 
-  // Per-thread gradient buffers over the compact Gaussians (no atomics), reduced afterwards.
-  const int64_t stride = kParams + channels_ext;
+  // Per-thread gradient buffers over the compact Gaussians (no atomics), reduced afterwards; the
+  // background gradient sum_pixels T_final dL/dC per thread too.
+  const int64_t stride = kGradParams + channels_ext;
   std::vector<std::vector<T>> thread_grads(threads);
+  std::vector<std::vector<T>> thread_bg(threads);
 
 #pragma omp parallel num_threads(threads)
   {
     std::vector<T>& grads = thread_grads[omp_get_thread_num()];
     grads.assign(size_t(num_visible * stride), T(0));
+    std::vector<T>& g_bg = thread_bg[omp_get_thread_num()];
+    g_bg.assign(size_t(batch * channels), T(0));
     std::vector<T> g_buffer(size_t(channels_ext) * kTilePixels);
     T* g_pix = g_buffer.data();  // [channels_ext][64] dL/d(feature), the depth channel last
-    alignas(64) T px[kTilePixels], py[kTilePixels];
+    alignas(64) T px[kTile];
     alignas(64) T trans[kTilePixels];    // transmittance after the current Gaussian
     alignas(64) T final_t[kTilePixels];  // transmittance after the last one
     alignas(64) T g_a[kTilePixels];      // dL/d(alpha output)
     alignas(64) T behind[kTilePixels];   // sum_c dL/dC_c * (colour behind, background included)
     alignas(64) T weight[kTilePixels], f_dot_g[kTilePixels];
     alignas(64) int32_t last[kTilePixels];
+    int32_t row_last[kTile];  // the latest last contributor of each tile row
 
 #pragma omp for schedule(dynamic)
     for (int64_t job = 0; job < batch * num_tiles; ++job) {
@@ -558,23 +389,26 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
       const int tile = static_cast<int>(job % num_tiles);
       const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
       const T* bg = background + b * channels;
+      T* g_bg_image = g_bg.data() + b * channels;
+      for (int i = 0; i < kTile; ++i) px[i] = T(x0 + i) + T(0.5);
       int32_t max_last = -1;
+      for (int r = 0; r < kTile; ++r) row_last[r] = -1;
       for (int p = 0; p < kTilePixels; ++p) {
         const int x = x0 + p % kTile, y = y0 + p / kTile;
-        px[p] = T(x) + T(0.5);
-        py[p] = T(y) + T(0.5);
         if (x < width && y < height) {
           const int64_t pixel = (b * height + y) * width + x;
+          const T t_final = final_trans[pixel];
           T bg_dot = 0;
           for (int c = 0; c < channels; ++c) {
             const T g = g_features[pixel * channels + c];
             g_pix[size_t(c) * kTilePixels + p] = g;
             bg_dot += g * bg[c];
+            g_bg_image[c] += t_final * g;
           }
           g_pix[size_t(channels) * kTilePixels + p] = g_depth[pixel];
-          final_t[p] = trans[p] = final_trans[pixel];
+          final_t[p] = trans[p] = t_final;
           g_a[p] = g_alpha[pixel];
-          behind[p] = final_t[p] * bg_dot;
+          behind[p] = t_final * bg_dot;
           last[p] = last_contributor[pixel];
         } else {
           for (int c = 0; c < channels_ext; ++c) g_pix[size_t(c) * kTilePixels + p] = 0;
@@ -583,47 +417,60 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
           last[p] = -1;
         }
         max_last = Max(max_last, last[p]);
+        row_last[p / kTile] = Max(row_last[p / kTile], last[p]);
       }
       const int32_t* list = tile_lists + tile_offsets[job];
       for (int32_t k = max_last; k >= 0; --k) {
         const int64_t id = list[k];
         const T* pr = params + kParams * id;
+        // Rows the extent reaches, less those whose pixels all stopped before this Gaussian.
+        int r0 = Max(static_cast<int>(pr[6]) - y0, 0);
+        int r1 = Min(static_cast<int>(pr[7]) - y0, kTile - 1);
+        while (r0 <= r1 && row_last[r0] < k) ++r0;
+        while (r1 >= r0 && row_last[r1] < k) --r1;
+        if (r0 > r1) continue;
+        const int p0 = r0 * kTile, p1 = (r1 + 1) * kTile;
         const T mx = pr[0], my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
         const T* fe = feats + channels_ext * id;
 #pragma omp simd
-        for (int p = 0; p < kTilePixels; ++p) f_dot_g[p] = 0;
+        for (int p = p0; p < p1; ++p) f_dot_g[p] = 0;
         for (int c = 0; c < channels_ext; ++c) {
           const T f = fe[c];
-          const T* gc = g_pix + size_t(c) * kTilePixels;
+          const T* __restrict gc = g_pix + size_t(c) * kTilePixels;
 #pragma omp simd
-          for (int p = 0; p < kTilePixels; ++p) f_dot_g[p] += f * gc[p];
+          for (int p = p0; p < p1; ++p) f_dot_g[p] += f * gc[p];
         }
         T s_mx = 0, s_my = 0, s_a = 0, s_b = 0, s_c = 0, s_o = 0;
         int any = 0;
+        for (int r = r0; r <= r1; ++r) {
+          const T dy = my - (T(y0 + r) + T(0.5));
+          const int o = r * kTile;
 #pragma omp simd reduction(+ : s_mx, s_my, s_a, s_b, s_c, s_o) reduction(| : any)
-        for (int p = 0; p < kTilePixels; ++p) {
-          const T dx = mx - px[p], dy = my - py[p];
-          const T sigma = T(0.5) * (ca * dx * dx + cc * dy * dy) + cb * dx * dy;
-          const T e = ExpNonPositive(-sigma);
-          const T raw = op * e;
-          const T alpha = Min(T(kSplatMaxAlpha), raw);
-          const bool valid = (k <= last[p]) & (sigma >= T(0)) & (alpha >= T(kSplatMinAlpha));
-          const T inv = T(1) / (T(1) - alpha);
-          const T before = trans[p] * inv;  // transmittance in front of this Gaussian
-          const T g_alpha_p = before * f_dot_g[p] - behind[p] * inv + g_a[p] * final_t[p] * inv;
-          const bool unclamped = valid & (raw <= T(kSplatMaxAlpha));
-          const T g_sigma = unclamped ? -g_alpha_p * alpha : T(0);
-          s_o += unclamped ? g_alpha_p * e : T(0);
-          s_a += T(0.5) * g_sigma * dx * dx;
-          s_b += g_sigma * dx * dy;
-          s_c += T(0.5) * g_sigma * dy * dy;
-          s_mx += g_sigma * (ca * dx + cb * dy);
-          s_my += g_sigma * (cb * dx + cc * dy);
-          const T w = valid ? alpha * before : T(0);
-          weight[p] = w;
-          behind[p] += w * f_dot_g[p];
-          trans[p] = valid ? before : trans[p];
-          any |= static_cast<int>(valid);
+          for (int i = 0; i < kTile; ++i) {
+            const int p = o + i;
+            const T dx = mx - px[i];
+            const T sigma = T(0.5) * (ca * dx * dx + cc * dy * dy) + cb * dx * dy;
+            const T e = ExpNonPositive(-sigma);
+            const T raw = op * e;
+            const T alpha = Min(T(kSplatMaxAlpha), raw);
+            const bool valid = (k <= last[p]) & (sigma >= T(0)) & (alpha >= T(kSplatMinAlpha));
+            const T inv = T(1) / (T(1) - alpha);
+            const T before = trans[p] * inv;  // transmittance in front of this Gaussian
+            const T g_alpha_p = before * f_dot_g[p] - behind[p] * inv + g_a[p] * final_t[p] * inv;
+            const bool unclamped = valid & (raw <= T(kSplatMaxAlpha));
+            const T g_sigma = unclamped ? -g_alpha_p * alpha : T(0);
+            s_o += unclamped ? g_alpha_p * e : T(0);
+            s_a += T(0.5) * g_sigma * dx * dx;
+            s_b += g_sigma * dx * dy;
+            s_c += T(0.5) * g_sigma * dy * dy;
+            s_mx += g_sigma * (ca * dx + cb * dy);
+            s_my += g_sigma * (cb * dx + cc * dy);
+            const T w = valid ? alpha * before : T(0);
+            weight[p] = w;
+            behind[p] += w * f_dot_g[p];
+            trans[p] = valid ? before : trans[p];
+            any |= static_cast<int>(valid);
+          }
         }
         if (!any) continue;
         T* gr = grads.data() + stride * id;
@@ -634,27 +481,29 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
         gr[4] += s_c;
         gr[5] += s_o;
         for (int c = 0; c < channels_ext; ++c) {
-          const T* gc = g_pix + size_t(c) * kTilePixels;
+          const T* __restrict gc = g_pix + size_t(c) * kTilePixels;
           T s = 0;
 #pragma omp simd reduction(+ : s)
-          for (int p = 0; p < kTilePixels; ++p) s += weight[p] * gc[p];
-          gr[kParams + c] += s;
+          for (int p = p0; p < p1; ++p) s += weight[p] * gc[p];
+          gr[kGradParams + c] += s;
         }
       }
     }
   }
 
   Gradients out;
-  out.means = torch::zeros_like(in.means);
-  out.quats = torch::zeros_like(in.quats);
-  out.scales = torch::zeros_like(in.scales);
-  out.opacities = torch::zeros_like(in.opacities);
-  out.features = torch::zeros_like(in.features);
+  out.means = torch::empty_like(in.means);
+  out.quats = torch::empty_like(in.quats);
+  out.scales = torch::empty_like(in.scales);
+  out.opacities = torch::empty_like(in.opacities);
+  out.features = torch::empty_like(in.features);
+  out.background = torch::empty_like(in.background);
   T* g_means = out.means.data_ptr<T>();
   T* g_quats = out.quats.data_ptr<T>();
   T* g_scales = out.scales.data_ptr<T>();
   T* g_opacities = out.opacities.data_ptr<T>();
   T* g_feats = out.features.data_ptr<T>();
+  T* g_background = out.background.data_ptr<T>();
   const T* means = in.means.data_ptr<T>();
   const T* quats = in.quats.data_ptr<T>();
   const T* scales = in.scales.data_ptr<T>();
@@ -663,11 +512,25 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
     cameras[b] = MakePixelCamera(in.world_from_cam.data_ptr<T>() + 16 * b,
                                  in.k_norm.data_ptr<T>() + 9 * b, width, height);
   }
+  for (int64_t j = 0; j < batch * channels; ++j) {
+    T sum = 0;
+    for (int t = 0; t < threads; ++t) sum += thread_bg[t][j];
+    g_background[j] = sum;
+  }
 
-  // Reduce the thread buffers and carry the screen-space gradients back through the projection.
+  // Reduce the thread buffers and carry the screen-space gradients back through the projection;
+  // Gaussians that were culled get zero gradients.
 #pragma omp parallel num_threads(threads)
   {
     std::vector<T> gs(stride);
+#pragma omp for schedule(static)
+    for (int64_t i = 0; i < batch * count; ++i) {
+      std::fill(g_means + 3 * i, g_means + 3 * i + 3, T(0));
+      std::fill(g_quats + 4 * i, g_quats + 4 * i + 4, T(0));
+      std::fill(g_scales + 3 * i, g_scales + 3 * i + 3, T(0));
+      std::fill(g_feats + channels * i, g_feats + channels * (i + 1), T(0));
+      g_opacities[i] = 0;
+    }
 #pragma omp for schedule(static)
     for (int64_t slot = 0; slot < num_visible; ++slot) {
       for (int64_t j = 0; j < stride; ++j) {
@@ -679,15 +542,13 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
       const int64_t b =
           std::upper_bound(image_offsets, image_offsets + batch + 1, slot) - image_offsets - 1;
       g_opacities[src] = gs[5];
-      for (int c = 0; c < channels; ++c) g_feats[src * channels + c] = gs[kParams + c];
+      for (int c = 0; c < channels; ++c) g_feats[src * channels + c] = gs[kGradParams + c];
       ProjectGaussianBackward(cameras[b], means + 3 * src, quats + 4 * src, scales + 3 * src,
-                              settings, gs[0], gs[1], gs[2], gs[3], gs[4], gs[kParams + channels],
-                              g_means + 3 * src, g_quats + 4 * src, g_scales + 3 * src);
+                              settings, gs[0], gs[1], gs[2], gs[3], gs[4],
+                              gs[kGradParams + channels], g_means + 3 * src, g_quats + 4 * src,
+                              g_scales + 3 * src);
     }
   }
-  (void)count;
-  // dL/d(background_c) = sum over pixels of T_final * dL/dC_c.
-  out.background = (grad_features * state.final_transmittance.unsqueeze(-1)).sum({1, 2});
   return out;
 }
 

@@ -1,0 +1,256 @@
+#include "splat/projection.h"
+
+#include <cmath>
+#include <cstring>
+#include <type_traits>
+
+namespace gh::splat {
+namespace {
+
+template <typename T>
+using Mat3 = Eigen::Matrix<T, 3, 3>;
+template <typename T>
+using Vec3 = Eigen::Matrix<T, 3, 1>;
+template <typename T>
+using Mat2 = Eigen::Matrix<T, 2, 2>;
+template <typename T>
+using Mat23 = Eigen::Matrix<T, 2, 3>;
+
+template <typename T>
+inline T Min(T a, T b) {
+  return b < a ? b : a;
+}
+template <typename T>
+inline T Max(T a, T b) {
+  return a < b ? b : a;
+}
+
+// True when every one of the n values is finite. Compiled without fast-math (this file has no
+// optimize pragma), so the test is not folded away; written on the bits to be sure regardless:
+// a float is infinite or NaN exactly when all its exponent bits are set.
+template <typename T>
+bool AllFinite(const T* values, int n) {
+  using Bits = std::conditional_t<sizeof(T) == 4, uint32_t, uint64_t>;
+  constexpr Bits kExponent = sizeof(T) == 4 ? Bits(0x7f800000u) : Bits(0x7ff0000000000000ull);
+  Bits bad = 0;
+  for (int i = 0; i < n; ++i) {
+    Bits bits;
+    std::memcpy(&bits, values + i, sizeof(T));
+    bad |= Bits((bits & kExponent) == kExponent);
+  }
+  return bad == 0;
+}
+
+}  // namespace
+
+template <typename T>
+PixelCamera<T> MakePixelCamera(const T* world_from_cam, const T* k_norm, int width, int height) {
+  PixelCamera<T> cam;
+  Mat3<T> rotation;
+  Vec3<T> centre;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) rotation(r, c) = world_from_cam[4 * r + c];
+    centre(r) = world_from_cam[4 * r + 3];
+  }
+  // world_from_cam is rigid: its inverse is the transpose.
+  cam.cam_from_world_rotation = rotation.transpose();
+  cam.cam_from_world_translation = -(cam.cam_from_world_rotation * centre);
+  cam.fx = k_norm[0] * width;
+  cam.cx = k_norm[2] * width;
+  cam.fy = k_norm[4] * height;
+  cam.cy = k_norm[5] * height;
+  const T tan_fovx = T(0.5) * width / cam.fx;
+  const T tan_fovy = T(0.5) * height / cam.fy;
+  cam.lim_x_pos = (width - cam.cx) / cam.fx + T(kSplatFovClampFraction) * tan_fovx;
+  cam.lim_x_neg = cam.cx / cam.fx + T(kSplatFovClampFraction) * tan_fovx;
+  cam.lim_y_pos = (height - cam.cy) / cam.fy + T(kSplatFovClampFraction) * tan_fovy;
+  cam.lim_y_neg = cam.cy / cam.fy + T(kSplatFovClampFraction) * tan_fovy;
+  return cam;
+}
+
+namespace {
+
+template <typename T>
+Mat3<T> RotationFromUnitQuat(T w, T x, T y, T z) {
+  Mat3<T> r;
+  r << 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),  //
+      2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),   //
+      2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y);
+  return r;
+}
+
+// Intermediates of one Gaussian's projection, shared by the forward and backward passes.
+template <typename T>
+struct Projection {
+  T quat_norm;
+  T qw, qx, qy, qz;  // normalised quaternion
+  Mat3<T> rotation;  // world_from_gaussian
+  Mat3<T> m;         // rotation * diag(scale)
+  Mat3<T> cov_cam;   // camera-frame 3D covariance
+  Vec3<T> mean_cam;
+  T u, v;  // clamped x/z, y/z
+  bool u_clamped, v_clamped;
+  Mat23<T> jacobian;
+  T cov_a, cov_b, cov_c;  // 2D covariance after dilation
+  T det;
+};
+
+// Returns false when the Gaussian is culled by the depth range.
+template <typename T>
+bool ProjectCore(const PixelCamera<T>& cam, const T* mean, const T* quat, const T* scale,
+                 const RasterSettings& settings, Projection<T>* p) {
+  const Vec3<T> mean_world(mean[0], mean[1], mean[2]);
+  p->mean_cam = cam.cam_from_world_rotation * mean_world + cam.cam_from_world_translation;
+  const T z = p->mean_cam.z();
+  if (!(z >= T(settings.near_plane) && z <= T(settings.far_plane))) return false;
+  const T norm =
+      std::sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]);
+  p->quat_norm = norm;
+  if (norm > T(0)) {
+    p->qw = quat[0] / norm;
+    p->qx = quat[1] / norm;
+    p->qy = quat[2] / norm;
+    p->qz = quat[3] / norm;
+  } else {  // a zero quaternion is read as the identity rotation
+    p->qw = 1;
+    p->qx = p->qy = p->qz = 0;
+  }
+  p->rotation = RotationFromUnitQuat(p->qw, p->qx, p->qy, p->qz);
+  p->m = p->rotation * Vec3<T>(scale[0], scale[1], scale[2]).asDiagonal();
+  const Mat3<T> m_cam = cam.cam_from_world_rotation * p->m;
+  p->cov_cam = m_cam * m_cam.transpose();
+  const T x_over_z = p->mean_cam.x() / z;
+  const T y_over_z = p->mean_cam.y() / z;
+  p->u = Min(cam.lim_x_pos, Max(-cam.lim_x_neg, x_over_z));
+  p->v = Min(cam.lim_y_pos, Max(-cam.lim_y_neg, y_over_z));
+  p->u_clamped = p->u != x_over_z;
+  p->v_clamped = p->v != y_over_z;
+  p->jacobian << cam.fx / z, 0, -cam.fx * p->u / z,  //
+      0, cam.fy / z, -cam.fy * p->v / z;
+  const Mat2<T> cov2d = p->jacobian * p->cov_cam * p->jacobian.transpose();
+  p->cov_a = cov2d(0, 0) + T(settings.eps2d);
+  p->cov_b = T(0.5) * (cov2d(0, 1) + cov2d(1, 0));
+  p->cov_c = cov2d(1, 1) + T(settings.eps2d);
+  p->det = p->cov_a * p->cov_c - p->cov_b * p->cov_b;
+  return true;
+}
+
+}  // namespace
+
+template <typename T>
+bool ProjectGaussian(const PixelCamera<T>& cam, const T* mean, const T* quat, const T* scale,
+                     T opacity, const RasterSettings& settings, Splat<T>* out) {
+  if (!(AllFinite(mean, 3) && AllFinite(quat, 4) && AllFinite(scale, 3) && AllFinite(&opacity, 1)))
+    return false;
+  if (!(opacity >= T(kSplatMinAlpha))) return false;
+  Projection<T> p;
+  if (!ProjectCore(cam, mean, quat, scale, settings, &p)) return false;
+  if (!(p.det > T(0))) return false;
+  const T z = p.mean_cam.z();
+  out->mean_x = cam.fx * p.mean_cam.x() / z + cam.cx;
+  out->mean_y = cam.fy * p.mean_cam.y() / z + cam.cy;
+  out->conic_a = p.cov_c / p.det;
+  out->conic_b = -p.cov_b / p.det;
+  out->conic_c = p.cov_a / p.det;
+  out->opacity = opacity;
+  out->depth = z;
+  // Beyond this many standard deviations alpha = opacity * exp(-sigma) is below 1/255 (the 3.33
+  // cap binds only for opacities above 1).
+  const T extent = Min(T(kSplatMaxSigmas), std::sqrt(T(2) * std::log(opacity / T(kSplatMinAlpha))));
+  out->extent_sq = extent * extent;
+  const T radius_x = extent * std::sqrt(p.cov_a);
+  const T radius_y = extent * std::sqrt(p.cov_c);
+  // Pixels whose centre j + 0.5 lies within the extent, with 0.01 px of slack for rounding.
+  const T slack = T(0.01);
+  const T col0 = std::ceil(out->mean_x - radius_x - T(0.5) - slack);
+  const T col1 = std::floor(out->mean_x + radius_x - T(0.5) + slack);
+  const T row0 = std::ceil(out->mean_y - radius_y - T(0.5) - slack);
+  const T row1 = std::floor(out->mean_y + radius_y - T(0.5) + slack);
+  const int width = settings.width, height = settings.height;
+  if (!(col1 >= 0 && row1 >= 0 && col0 <= width - 1 && row0 <= height - 1)) return false;
+  out->col0 = static_cast<int32_t>(Max(T(0), col0));
+  out->row0 = static_cast<int32_t>(Max(T(0), row0));
+  out->col1 = static_cast<int32_t>(Min(T(width - 1), col1));
+  out->row1 = static_cast<int32_t>(Min(T(height - 1), row1));
+  return true;
+}
+
+template <typename T>
+void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* quat,
+                             const T* scale, const RasterSettings& settings, T grad_mean_x,
+                             T grad_mean_y, T grad_conic_a, T grad_conic_b, T grad_conic_c,
+                             T grad_depth, T* grad_mean, T* grad_quat, T* grad_scale) {
+  Projection<T> p;
+  ProjectCore(cam, mean, quat, scale, settings, &p);
+  const T z = p.mean_cam.z();
+  const T x = p.mean_cam.x(), y = p.mean_cam.y();
+  // Conic = Cov^-1: dL/dCov = -Conic G Conic, G the gradient of the symmetric conic matrix (the
+  // off-diagonal conic term appears twice in it, hence the half).
+  Mat2<T> conic;
+  conic << p.cov_c / p.det, -p.cov_b / p.det, -p.cov_b / p.det, p.cov_a / p.det;
+  Mat2<T> g_conic;
+  g_conic << grad_conic_a, T(0.5) * grad_conic_b, T(0.5) * grad_conic_b, grad_conic_c;
+  const Mat2<T> g_cov2d = -conic * g_conic * conic;
+  // Cov2d = J W J^T (+ eps I): dW = J^T G J, dJ = 2 G J W (G and W symmetric).
+  const Mat3<T> g_cov_cam = p.jacobian.transpose() * g_cov2d * p.jacobian;
+  const Mat23<T> g_jac = T(2) * g_cov2d * p.jacobian * p.cov_cam;
+  Vec3<T> g_mean_cam(
+      cam.fx / z * grad_mean_x, cam.fy / z * grad_mean_y,
+      -cam.fx * x / (z * z) * grad_mean_x - cam.fy * y / (z * z) * grad_mean_y + grad_depth);
+  // J = [[fx/z, 0, -fx u/z], [0, fy/z, -fy v/z]] with u = clamp(x/z), v = clamp(y/z).
+  g_mean_cam.z() += -cam.fx / (z * z) * g_jac(0, 0) - cam.fy / (z * z) * g_jac(1, 1) +
+                    cam.fx * p.u / (z * z) * g_jac(0, 2) + cam.fy * p.v / (z * z) * g_jac(1, 2);
+  const T g_u = -cam.fx / z * g_jac(0, 2);
+  const T g_v = -cam.fy / z * g_jac(1, 2);
+  if (!p.u_clamped) {
+    g_mean_cam.x() += g_u / z;
+    g_mean_cam.z() += -g_u * x / (z * z);
+  }
+  if (!p.v_clamped) {
+    g_mean_cam.y() += g_v / z;
+    g_mean_cam.z() += -g_v * y / (z * z);
+  }
+  const Mat3<T>& rcw = cam.cam_from_world_rotation;
+  const Vec3<T> g_mean_world = rcw.transpose() * g_mean_cam;
+  // W = Rcw M M^T Rcw^T: dM = (dW + dW^T) Rcw M in the camera frame, then back to the world.
+  const Mat3<T> g_sigma = rcw.transpose() * g_cov_cam * rcw;
+  const Mat3<T> g_m = (g_sigma + g_sigma.transpose()) * p.m;
+  Mat3<T> g_rot;
+  for (int j = 0; j < 3; ++j) {
+    grad_scale[j] = g_m.col(j).dot(p.rotation.col(j));
+    g_rot.col(j) = g_m.col(j) * scale[j];
+  }
+  const T w = p.qw, qx = p.qx, qy = p.qy, qz = p.qz;
+  const Mat3<T>& d = g_rot;
+  T g_w = 2 * (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) +
+               qx * d(2, 1));
+  T g_x = 2 * (qy * d(0, 1) + qz * d(0, 2) + qy * d(1, 0) - 2 * qx * d(1, 1) - w * d(1, 2) +
+               qz * d(2, 0) + w * d(2, 1) - 2 * qx * d(2, 2));
+  T g_y = 2 * (-2 * qy * d(0, 0) + qx * d(0, 1) + w * d(0, 2) + qx * d(1, 0) + qz * d(1, 2) -
+               w * d(2, 0) + qz * d(2, 1) - 2 * qy * d(2, 2));
+  T g_z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) - 2 * qz * d(1, 1) +
+               qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
+  for (int i = 0; i < 3; ++i) grad_mean[i] = g_mean_world(i);
+  if (p.quat_norm > T(0)) {
+    // Through q / |q|: remove the radial part, divide by |q|.
+    const T radial = w * g_w + qx * g_x + qy * g_y + qz * g_z;
+    grad_quat[0] = (g_w - w * radial) / p.quat_norm;
+    grad_quat[1] = (g_x - qx * radial) / p.quat_norm;
+    grad_quat[2] = (g_y - qy * radial) / p.quat_norm;
+    grad_quat[3] = (g_z - qz * radial) / p.quat_norm;
+  } else {
+    grad_quat[0] = grad_quat[1] = grad_quat[2] = grad_quat[3] = 0;
+  }
+}
+
+#define GH_SPLAT_INSTANTIATE(T)                                                              \
+  template PixelCamera<T> MakePixelCamera(const T*, const T*, int, int);                     \
+  template bool ProjectGaussian(const PixelCamera<T>&, const T*, const T*, const T*, T,      \
+                                const RasterSettings&, Splat<T>*);                           \
+  template void ProjectGaussianBackward(const PixelCamera<T>&, const T*, const T*, const T*, \
+                                        const RasterSettings&, T, T, T, T, T, T, T*, T*, T*);
+GH_SPLAT_INSTANTIATE(float)
+GH_SPLAT_INSTANTIATE(double)
+#undef GH_SPLAT_INSTANTIATE
+
+}  // namespace gh::splat
