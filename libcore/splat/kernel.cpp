@@ -43,28 +43,106 @@ inline T Max(T a, T b) {
   return a < b ? b : a;
 }
 
-// Whether the splat's extent ellipse d^T C d <= extent^2 (C the conic) reaches the rectangle of the
-// tile's pixel centres. The quadratic is convex: its minimum over the rectangle is at the mean when
-// the mean is inside, else on one of the four edges, where it is a 1D quadratic. Slack as for the
-// pixel rectangle (0.01 px, and 0.1% on the level), so no pixel with alpha >= 1/255 is missed.
-template <typename T>
-bool TileTouched(const Splat<T>& s, int tile_x, int tile_y) {
+// Calls visit(tile) for every tile whose pixel centres the splat's extent ellipse
+// d^T C d <= extent^2 (C the conic) reaches. Per row of tiles, the ellipse cut to the row's band of
+// pixel centres is convex, so its columns form one interval: the band's x-range, found at the
+// clamped heights of the ellipse's leftmost and rightmost points. Slack as for the pixel rectangle
+// (0.01 px, and 0.1% on the level), so no pixel with alpha >= 1/255 is missed.
+template <typename T, typename Visit>
+void ForEachTouchedTile(const Splat<T>& s, int tiles_x, Visit visit) {
   const T slack = T(0.01);
-  const T x_lo = T(tile_x * kTile) + T(0.5) - slack - s.mean_x;
-  const T x_hi = T(tile_x * kTile + kTile) - T(0.5) + slack - s.mean_x;
-  const T y_lo = T(tile_y * kTile) + T(0.5) - slack - s.mean_y;
-  const T y_hi = T(tile_y * kTile + kTile) - T(0.5) + slack - s.mean_y;
-  if (x_lo <= 0 && x_hi >= 0 && y_lo <= 0 && y_hi >= 0) return true;
   const T a = s.conic_a, b = s.conic_b, c = s.conic_c;
   const T level = s.extent_sq * T(1.001);
-  auto q = [&](T dx, T dy) { return a * dx * dx + T(2) * b * dx * dy + c * dy * dy; };
-  for (const T dx : {x_lo, x_hi}) {
-    if (q(dx, Min(y_hi, Max(y_lo, -b * dx / c))) <= level) return true;
+  const T det = a * c - b * b;
+  const T radius_x = std::sqrt(level * c / det), radius_y = std::sqrt(level * a / det);
+  const T dy_right = -b * radius_x / c;  // height of the rightmost point; the leftmost is at -dy
+  auto half_width = [&](T dy) { return std::sqrt(Max(T(0), a * level - det * dy * dy)); };
+  for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
+    const T lo = Max(T(ty * kTile) + T(0.5) - slack - s.mean_y, -radius_y);
+    const T hi = Min(T(ty * kTile + kTile) - T(0.5) + slack - s.mean_y, radius_y);
+    if (lo > hi) continue;
+    const T d_right = Min(hi, Max(lo, dy_right)), d_left = Min(hi, Max(lo, -dy_right));
+    const T x_max = s.mean_x + (-b * d_right + half_width(d_right)) / a + slack;
+    const T x_min = s.mean_x + (-b * d_left - half_width(d_left)) / a - slack;
+    const int col0 = Max(s.col0, static_cast<int>(std::ceil(x_min - T(0.5))));
+    const int col1 = Min(s.col1, static_cast<int>(std::floor(x_max - T(0.5))));
+    for (int tx = col0 / kTile; tx <= col1 / kTile; ++tx) visit(int64_t(ty) * tiles_x + tx);
   }
-  for (const T dy : {y_lo, y_hi}) {
-    if (q(Min(x_hi, Max(x_lo, -b * dy / a)), dy) <= level) return true;
+}
+
+// One tile row of pixels as a GCC vector (8 floats: one AVX register), so the pixel loops are
+// vectorised by construction rather than left to the auto-vectoriser. I is the matching lane mask
+// and index type. Float uses the branch-free polynomial exp; double (for the gradient checks) the
+// exact std::exp per lane.
+static_assert(kTile == 8, "the pixel loops hold one tile row per vector");
+template <typename T>
+struct Simd;
+template <>
+struct Simd<float> {
+  typedef float V __attribute__((vector_size(32)));
+  typedef int32_t I __attribute__((vector_size(32)));
+  using Int = int32_t;
+  static V Exp(V x) {  // ExpNonPositive (fast_exp.h) lane by lane, same operations
+    const V lo = V{} - 30.0f, zero = V{};
+    x = x < lo ? lo : x;
+    x = x > zero ? zero : x;
+    const V t = x * 1.44269504088896341f - 0.5f;
+    const I n = __builtin_convertvector(t, I);
+    const V fn = __builtin_convertvector(n, V);
+    V r = x - fn * 0.693359375f;
+    r = r - fn * -2.12194440e-4f;
+    V p = V{} + 1.9875691500e-4f;
+    p = p * r + 1.3981999507e-3f;
+    p = p * r + 8.3334519073e-3f;
+    p = p * r + 4.1665795894e-2f;
+    p = p * r + 1.6666665459e-1f;
+    p = p * r + 5.0000001201e-1f;
+    const V e = p * r * r + r + 1.0f;
+    const I bits = (n + 127) << 23;
+    V scale;
+    std::memcpy(&scale, &bits, sizeof(scale));
+    return e * scale;
   }
-  return false;
+};
+template <>
+struct Simd<double> {
+  typedef double V __attribute__((vector_size(64)));
+  typedef int64_t I __attribute__((vector_size(64)));
+  using Int = int64_t;
+  static V Exp(V x) {
+    V r;
+    for (int i = 0; i < kTile; ++i) r[i] = ExpNonPositive(x[i]);
+    return r;
+  }
+};
+template <typename V, typename S>
+inline V Load(const S* p) {
+  V v;
+  std::memcpy(&v, p, sizeof(V));
+  return v;
+}
+template <typename V, typename S>
+inline void Store(S* p, const V& v) {
+  std::memcpy(p, &v, sizeof(V));
+}
+template <typename I>
+inline bool AnyLane(const I& m) {
+  bool any = false;
+  for (int i = 0; i < kTile; ++i) any |= m[i] != 0;
+  return any;
+}
+template <typename V>
+inline auto SumLanes(const V& v) {
+  auto sum = v[0];
+  for (int i = 1; i < kTile; ++i) sum += v[i];
+  return sum;
+}
+
+// sigma and alpha of one Gaussian over one tile row, the same expressions forward and backward (so
+// both passes agree on every threshold). dx = mean x - pixel x for the row's 8 pixels.
+template <typename T, typename V = typename Simd<T>::V>
+inline V RowSigma(const V& dx, const V& sigma_x, T dy, T cb, T cc) {
+  return sigma_x + (T(0.5) * cc * dy * dy + cb * dy * dx);
 }
 
 // Stable order of `ids` by increasing key.
@@ -188,11 +266,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       T* fe = feats + channels_ext * slot;
       for (int c = 0; c < channels; ++c) fe[c] = features[src * channels + c];
       fe[channels] = s.depth;
-      for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
-        for (int tx = s.col0 / kTile; tx <= s.col1 / kTile; ++tx) {
-          if (TileTouched(s, tx, ty)) ++counts[int64_t(ty) * tiles_x + tx];
-        }
-      }
+      ForEachTouchedTile(s, tiles_x, [&](int64_t tile) { ++counts[tile]; });
     }
   }
   for (int64_t t = 0; t < batch * num_tiles; ++t) tile_offsets[t + 1] += tile_offsets[t];
@@ -207,13 +281,9 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
     for (size_t k = 0; k < order[b].size(); ++k) {
       const int64_t slot = image_offsets[b] + k;
       const Splat<T>& s = splats[b * count + order[b][k]];
-      for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
-        for (int tx = s.col0 / kTile; tx <= s.col1 / kTile; ++tx) {
-          if (TileTouched(s, tx, ty)) {
-            tile_lists[cursor[int64_t(ty) * tiles_x + tx]++] = static_cast<int32_t>(slot);
-          }
-        }
-      }
+      ForEachTouchedTile(s, tiles_x, [&](int64_t tile) {
+        tile_lists[cursor[tile]++] = static_cast<int32_t>(slot);
+      });
     }
   }
 
@@ -230,24 +300,27 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   T* out_transmittance = state.final_transmittance.data_ptr<T>();
   int32_t* out_last = state.last_contributor.data_ptr<int32_t>();
 
+  using V = typename Simd<T>::V;
+  using I = typename Simd<T>::I;
+  using Int = typename Simd<T>::Int;
 #pragma omp parallel num_threads(threads)
   {
-    // Per-pixel state in fixed-size local arrays: the compiler then knows they do not alias and
-    // runs the vectorised loops (with pointers into one buffer it took the scalar fallback). The
-    // pixel loops go one tile row at a time (8 floats, one AVX register) over the rows that the
-    // Gaussian's extent reaches.
+    // Per-pixel state of one tile, row-major, one vector per tile row; only the rows that a
+    // Gaussian's extent reaches are visited.
     std::vector<T> acc_buffer(size_t(channels_ext) * kTilePixels);
-    T* acc = acc_buffer.data();
+    T* acc = acc_buffer.data();  // [channels_ext][64] accumulated weight * feature
     alignas(64) T trans[kTilePixels], active[kTilePixels], weight[kTilePixels];
-    alignas(64) T px[kTile];
-    alignas(64) int32_t last[kTilePixels];
+    alignas(64) Int last[kTilePixels];
+    V px;
+    for (int i = 0; i < kTile; ++i) px[i] = T(i) + T(0.5);
+    const V zero = V{}, one = zero + T(1), max_alpha = zero + T(kSplatMaxAlpha);
+    const V min_alpha = zero + T(kSplatMinAlpha), min_trans = zero + T(kSplatMinTransmittance);
 
 #pragma omp for schedule(dynamic)
     for (int64_t job = 0; job < batch * num_tiles; ++job) {
       const int64_t b = job / num_tiles;
       const int tile = static_cast<int>(job % num_tiles);
       const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
-      for (int i = 0; i < kTile; ++i) px[i] = T(x0 + i) + T(0.5);
       for (int p = 0; p < kTilePixels; ++p) {
         const int x = x0 + p % kTile, y = y0 + p / kTile;
         trans[p] = 1;
@@ -260,47 +333,46 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       const int32_t length = static_cast<int32_t>(end - begin);
       for (int32_t k = 0; k < length; ++k) {
         const T* pr = params + kParams * int64_t(list[k]);
-        const T mx = pr[0], my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
+        const T mx = pr[0] - T(x0), my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
         const int r0 = Max(static_cast<int>(pr[6]) - y0, 0);
         const int r1 = Min(static_cast<int>(pr[7]) - y0, kTile - 1);
-        int any = 0;
+        const I k_lanes = I{} + k;
+        I any = I{};
+        const V dx = mx - px;
+        const V sigma_x = T(0.5) * ca * dx * dx;
         for (int r = r0; r <= r1; ++r) {
+          const int o = r * kTile;
           const T dy = my - (T(y0 + r) + T(0.5));
-          T* __restrict tr = trans + r * kTile;
-          T* __restrict ac = active + r * kTile;
-          T* __restrict we = weight + r * kTile;
-          int32_t* __restrict la = last + r * kTile;
-#pragma omp simd reduction(| : any)
-          for (int i = 0; i < kTile; ++i) {
-            const T dx = mx - px[i];
-            const T sigma = T(0.5) * (ca * dx * dx + cc * dy * dy) + cb * dx * dy;
-            const T alpha = Min(T(kSplatMaxAlpha), op * ExpNonPositive(-sigma));
-            const bool valid = (ac[i] != T(0)) & (sigma >= T(0)) & (alpha >= T(kSplatMinAlpha));
-            const T next = tr[i] * (T(1) - alpha);
-            const bool stop = valid & (next <= T(kSplatMinTransmittance));
-            const bool contributes = valid & !stop;
-            ac[i] = stop ? T(0) : ac[i];
-            we[i] = contributes ? alpha * tr[i] : T(0);
-            tr[i] = contributes ? next : tr[i];
-            la[i] = contributes ? k : la[i];
-            any |= static_cast<int>(contributes);
-          }
+          const V sigma = RowSigma(dx, sigma_x, dy, cb, cc);
+          V alpha = op * Simd<T>::Exp(-sigma);
+          alpha = alpha > max_alpha ? max_alpha : alpha;
+          V act = Load<V>(active + o), tr = Load<V>(trans + o);
+          const I valid = (act != zero) & (sigma >= zero) & (alpha >= min_alpha);
+          const V next = tr * (one - alpha);
+          const I stop = valid & (next <= min_trans);
+          const I contributes = valid & ~stop;
+          act = stop ? zero : act;
+          Store(weight + o, contributes ? alpha * tr : zero);
+          Store(trans + o, contributes ? next : tr);
+          Store(active + o, act);
+          Store(last + o, contributes ? k_lanes : Load<I>(last + o));
+          any |= contributes;
         }
-        if (any) {
+        if (AnyLane(any)) {
           const T* fe = feats + channels_ext * int64_t(list[k]);
-          const int p0 = r0 * kTile, p1 = (r1 + 1) * kTile;
           for (int c = 0; c < channels_ext; ++c) {
             const T f = fe[c];
-            T* __restrict ac = acc + size_t(c) * kTilePixels;
-#pragma omp simd
-            for (int p = p0; p < p1; ++p) ac[p] += weight[p] * f;
+            T* ac = acc + size_t(c) * kTilePixels;
+            for (int r = r0; r <= r1; ++r) {
+              const int o = r * kTile;
+              Store(ac + o, Load<V>(ac + o) + Load<V>(weight + o) * f);
+            }
           }
         }
         if ((k & 15) == 15) {
-          T still = 0;
-#pragma omp simd reduction(+ : still)
-          for (int p = 0; p < kTilePixels; ++p) still += active[p];
-          if (still == T(0)) break;
+          V still = zero;
+          for (int o = 0; o < kTilePixels; o += kTile) still += Load<V>(active + o);
+          if (SumLanes(still) == T(0)) break;
         }
       }
       const T* bg = background + b * channels;
@@ -314,7 +386,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
         out_depth[pixel] = acc[size_t(channels) * kTilePixels + p];
         out_alpha[pixel] = T(1) - trans[p];
         out_transmittance[pixel] = trans[p];
-        out_last[pixel] = last[p];
+        out_last[pixel] = static_cast<int32_t>(last[p]);
       }
     }
   }
@@ -366,6 +438,9 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
   std::vector<std::vector<T>> thread_grads(threads);
   std::vector<std::vector<T>> thread_bg(threads);
 
+  using V = typename Simd<T>::V;
+  using I = typename Simd<T>::I;
+  using Int = typename Simd<T>::Int;
 #pragma omp parallel num_threads(threads)
   {
     std::vector<T>& grads = thread_grads[omp_get_thread_num()];
@@ -373,15 +448,18 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
     std::vector<T>& g_bg = thread_bg[omp_get_thread_num()];
     g_bg.assign(size_t(batch * channels), T(0));
     std::vector<T> g_buffer(size_t(channels_ext) * kTilePixels);
-    T* g_pix = g_buffer.data();  // [channels_ext][64] dL/d(feature), the depth channel last
-    alignas(64) T px[kTile];
+    T* g_pix = g_buffer.data();          // [channels_ext][64] dL/d(feature), the depth channel last
     alignas(64) T trans[kTilePixels];    // transmittance after the current Gaussian
     alignas(64) T final_t[kTilePixels];  // transmittance after the last one
     alignas(64) T g_a[kTilePixels];      // dL/d(alpha output)
     alignas(64) T behind[kTilePixels];   // sum_c dL/dC_c * (colour behind, background included)
-    alignas(64) T weight[kTilePixels], f_dot_g[kTilePixels];
-    alignas(64) int32_t last[kTilePixels];
+    alignas(64) T weight[kTilePixels];
+    alignas(64) Int last[kTilePixels];
     int32_t row_last[kTile];  // the latest last contributor of each tile row
+    V px;
+    for (int i = 0; i < kTile; ++i) px[i] = T(i) + T(0.5);
+    const V zero = V{}, one = zero + T(1), max_alpha = zero + T(kSplatMaxAlpha);
+    const V min_alpha = zero + T(kSplatMinAlpha);
 
 #pragma omp for schedule(dynamic)
     for (int64_t job = 0; job < batch * num_tiles; ++job) {
@@ -390,11 +468,11 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
       const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
       const T* bg = background + b * channels;
       T* g_bg_image = g_bg.data() + b * channels;
-      for (int i = 0; i < kTile; ++i) px[i] = T(x0 + i) + T(0.5);
       int32_t max_last = -1;
       for (int r = 0; r < kTile; ++r) row_last[r] = -1;
       for (int p = 0; p < kTilePixels; ++p) {
         const int x = x0 + p % kTile, y = y0 + p / kTile;
+        int32_t pixel_last = -1;
         if (x < width && y < height) {
           const int64_t pixel = (b * height + y) * width + x;
           const T t_final = final_trans[pixel];
@@ -409,15 +487,15 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
           final_t[p] = trans[p] = t_final;
           g_a[p] = g_alpha[pixel];
           behind[p] = t_final * bg_dot;
-          last[p] = last_contributor[pixel];
+          pixel_last = last_contributor[pixel];
         } else {
           for (int c = 0; c < channels_ext; ++c) g_pix[size_t(c) * kTilePixels + p] = 0;
           final_t[p] = trans[p] = 1;
           g_a[p] = behind[p] = 0;
-          last[p] = -1;
         }
-        max_last = Max(max_last, last[p]);
-        row_last[p / kTile] = Max(row_last[p / kTile], last[p]);
+        last[p] = pixel_last;
+        max_last = Max(max_last, pixel_last);
+        row_last[p / kTile] = Max(row_last[p / kTile], pixel_last);
       }
       const int32_t* list = tile_lists + tile_offsets[job];
       for (int32_t k = max_last; k >= 0; --k) {
@@ -429,63 +507,59 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
         while (r0 <= r1 && row_last[r0] < k) ++r0;
         while (r1 >= r0 && row_last[r1] < k) --r1;
         if (r0 > r1) continue;
-        const int p0 = r0 * kTile, p1 = (r1 + 1) * kTile;
-        const T mx = pr[0], my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
+        const T mx = pr[0] - T(x0), my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
         const T* fe = feats + channels_ext * id;
-#pragma omp simd
-        for (int p = p0; p < p1; ++p) f_dot_g[p] = 0;
-        for (int c = 0; c < channels_ext; ++c) {
-          const T f = fe[c];
-          const T* __restrict gc = g_pix + size_t(c) * kTilePixels;
-#pragma omp simd
-          for (int p = p0; p < p1; ++p) f_dot_g[p] += f * gc[p];
-        }
-        T s_mx = 0, s_my = 0, s_a = 0, s_b = 0, s_c = 0, s_o = 0;
-        int any = 0;
+        const I k_lanes = I{} + k;
+        const V dx = mx - px;
+        const V sigma_x = T(0.5) * ca * dx * dx;
+        V s_mx = zero, s_my = zero, s_a = zero, s_b = zero, s_c = zero, s_o = zero;
+        I any = I{};
         for (int r = r0; r <= r1; ++r) {
-          const T dy = my - (T(y0 + r) + T(0.5));
           const int o = r * kTile;
-#pragma omp simd reduction(+ : s_mx, s_my, s_a, s_b, s_c, s_o) reduction(| : any)
-          for (int i = 0; i < kTile; ++i) {
-            const int p = o + i;
-            const T dx = mx - px[i];
-            const T sigma = T(0.5) * (ca * dx * dx + cc * dy * dy) + cb * dx * dy;
-            const T e = ExpNonPositive(-sigma);
-            const T raw = op * e;
-            const T alpha = Min(T(kSplatMaxAlpha), raw);
-            const bool valid = (k <= last[p]) & (sigma >= T(0)) & (alpha >= T(kSplatMinAlpha));
-            const T inv = T(1) / (T(1) - alpha);
-            const T before = trans[p] * inv;  // transmittance in front of this Gaussian
-            const T g_alpha_p = before * f_dot_g[p] - behind[p] * inv + g_a[p] * final_t[p] * inv;
-            const bool unclamped = valid & (raw <= T(kSplatMaxAlpha));
-            const T g_sigma = unclamped ? -g_alpha_p * alpha : T(0);
-            s_o += unclamped ? g_alpha_p * e : T(0);
-            s_a += T(0.5) * g_sigma * dx * dx;
-            s_b += g_sigma * dx * dy;
-            s_c += T(0.5) * g_sigma * dy * dy;
-            s_mx += g_sigma * (ca * dx + cb * dy);
-            s_my += g_sigma * (cb * dx + cc * dy);
-            const T w = valid ? alpha * before : T(0);
-            weight[p] = w;
-            behind[p] += w * f_dot_g[p];
-            trans[p] = valid ? before : trans[p];
-            any |= static_cast<int>(valid);
+          const T dy = my - (T(y0 + r) + T(0.5));
+          V f_dot_g = zero;  // sum_c feature_c * dL/dC_c
+          for (int c = 0; c < channels_ext; ++c) {
+            f_dot_g += fe[c] * Load<V>(g_pix + size_t(c) * kTilePixels + o);
           }
+          const V sigma = RowSigma(dx, sigma_x, dy, cb, cc);
+          const V e = Simd<T>::Exp(-sigma);
+          const V raw = op * e;
+          const V alpha = raw > max_alpha ? max_alpha : raw;
+          const I valid = (k_lanes <= Load<I>(last + o)) & (sigma >= zero) & (alpha >= min_alpha);
+          const V inv = one / (one - alpha);
+          const V tr = Load<V>(trans + o), bh = Load<V>(behind + o);
+          const V before = tr * inv;  // transmittance in front of this Gaussian
+          const V g_alpha_p =
+              before * f_dot_g - bh * inv + Load<V>(g_a + o) * Load<V>(final_t + o) * inv;
+          const I unclamped = valid & (raw <= max_alpha);
+          const V g_sigma = unclamped ? -g_alpha_p * alpha : zero;
+          s_o += unclamped ? g_alpha_p * e : zero;
+          s_a += T(0.5) * g_sigma * dx * dx;
+          s_b += g_sigma * dx * dy;
+          s_c += T(0.5) * g_sigma * dy * dy;
+          s_mx += g_sigma * (ca * dx + cb * dy);
+          s_my += g_sigma * (cb * dx + cc * dy);
+          const V w = valid ? alpha * before : zero;
+          Store(weight + o, w);
+          Store(behind + o, bh + w * f_dot_g);
+          Store(trans + o, valid ? before : tr);
+          any |= valid;
         }
-        if (!any) continue;
+        if (!AnyLane(any)) continue;
         T* gr = grads.data() + stride * id;
-        gr[0] += s_mx;
-        gr[1] += s_my;
-        gr[2] += s_a;
-        gr[3] += s_b;
-        gr[4] += s_c;
-        gr[5] += s_o;
+        gr[0] += SumLanes(s_mx);
+        gr[1] += SumLanes(s_my);
+        gr[2] += SumLanes(s_a);
+        gr[3] += SumLanes(s_b);
+        gr[4] += SumLanes(s_c);
+        gr[5] += SumLanes(s_o);
         for (int c = 0; c < channels_ext; ++c) {
-          const T* __restrict gc = g_pix + size_t(c) * kTilePixels;
-          T s = 0;
-#pragma omp simd reduction(+ : s)
-          for (int p = p0; p < p1; ++p) s += weight[p] * gc[p];
-          gr[kGradParams + c] += s;
+          const T* gc = g_pix + size_t(c) * kTilePixels;
+          V sum = zero;
+          for (int r = r0; r <= r1; ++r) {
+            sum += Load<V>(weight + r * kTile) * Load<V>(gc + r * kTile);
+          }
+          gr[kGradParams + c] += SumLanes(sum);
         }
       }
     }
