@@ -43,6 +43,14 @@ inline T Max(T a, T b) {
   return a < b ? b : a;
 }
 
+// <cmath>'s wrappers are compiled before the pragma and so not inlined here either: the builtins.
+inline float Sqrt(float x) { return __builtin_sqrtf(x); }
+inline double Sqrt(double x) { return __builtin_sqrt(x); }
+inline float Floor(float x) { return __builtin_floorf(x); }
+inline double Floor(double x) { return __builtin_floor(x); }
+inline float Ceil(float x) { return __builtin_ceilf(x); }
+inline double Ceil(double x) { return __builtin_ceil(x); }
+
 // Calls visit(tile) for every tile whose pixel centres the splat's extent ellipse
 // d^T C d <= extent^2 (C the conic) reaches. Per row of tiles, the ellipse cut to the row's band of
 // pixel centres is convex, so its columns form one interval: the band's x-range, found at the
@@ -54,9 +62,9 @@ void ForEachTouchedTile(const Splat<T>& s, int tiles_x, Visit visit) {
   const T a = s.conic_a, b = s.conic_b, c = s.conic_c;
   const T level = s.extent_sq * T(1.001);
   const T det = a * c - b * b;
-  const T radius_x = std::sqrt(level * c / det), radius_y = std::sqrt(level * a / det);
+  const T radius_x = Sqrt(level * c / det), radius_y = Sqrt(level * a / det);
   const T dy_right = -b * radius_x / c;  // height of the rightmost point; the leftmost is at -dy
-  auto half_width = [&](T dy) { return std::sqrt(Max(T(0), a * level - det * dy * dy)); };
+  auto half_width = [&](T dy) { return Sqrt(Max(T(0), a * level - det * dy * dy)); };
   for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
     const T lo = Max(T(ty * kTile) + T(0.5) - slack - s.mean_y, -radius_y);
     const T hi = Min(T(ty * kTile + kTile) - T(0.5) + slack - s.mean_y, radius_y);
@@ -64,8 +72,8 @@ void ForEachTouchedTile(const Splat<T>& s, int tiles_x, Visit visit) {
     const T d_right = Min(hi, Max(lo, dy_right)), d_left = Min(hi, Max(lo, -dy_right));
     const T x_max = s.mean_x + (-b * d_right + half_width(d_right)) / a + slack;
     const T x_min = s.mean_x + (-b * d_left - half_width(d_left)) / a - slack;
-    const int col0 = Max(s.col0, static_cast<int>(std::ceil(x_min - T(0.5))));
-    const int col1 = Min(s.col1, static_cast<int>(std::floor(x_max - T(0.5))));
+    const int col0 = Max(s.col0, static_cast<int>(Ceil(x_min - T(0.5))));
+    const int col1 = Min(s.col1, static_cast<int>(Floor(x_max - T(0.5))));
     for (int tx = col0 / kTile; tx <= col1 / kTile; ++tx) visit(int64_t(ty) * tiles_x + tx);
   }
 }
@@ -243,15 +251,29 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   T* params = state.compact_params.data_ptr<T>();
   T* feats = state.compact_features.data_ptr<T>();
 
-  // 3. Gather the visible ones in depth order, and count their tiles.
-  state.tile_offsets = torch::zeros({batch * num_tiles + 1}, torch::kInt64);
+  // 3. Gather the visible ones in depth order and find their tiles, each thread for one contiguous
+  // range of compact slots (all images at once, so one large image is binned in parallel too).
+  // 4. Fill the tile lists: within a tile, thread t's slots follow those of threads < t, so with
+  // per-thread cursors every list comes out in depth order.
+  const int64_t total_tiles = batch * num_tiles;
+  state.tile_offsets = torch::empty({total_tiles + 1}, torch::kInt64);
   int64_t* tile_offsets = state.tile_offsets.data_ptr<int64_t>();
-#pragma omp parallel for schedule(dynamic) num_threads(threads)
-  for (int64_t b = 0; b < batch; ++b) {
-    int64_t* counts = tile_offsets + 1 + b * num_tiles;
-    for (size_t k = 0; k < order[b].size(); ++k) {
-      const int64_t slot = image_offsets[b] + k;
-      const int64_t src = b * count + order[b][k];
+  std::vector<std::vector<int32_t>> thread_tiles(threads);   // b * num_tiles + tile, in slot order
+  std::vector<std::vector<int64_t>> thread_cursor(threads);  // per tile: count, then cursor
+  std::vector<int32_t> slot_tile_count(num_visible);
+  int32_t* tile_lists = nullptr;
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num(), nt = omp_get_num_threads();
+    const int64_t slot_begin = num_visible * t / nt, slot_end = num_visible * (t + 1) / nt;
+    std::vector<int32_t>& tiles = thread_tiles[t];
+    std::vector<int64_t>& cursor = thread_cursor[t];
+    cursor.assign(size_t(total_tiles), 0);
+    int64_t b =
+        std::upper_bound(image_offsets, image_offsets + batch + 1, slot_begin) - image_offsets - 1;
+    for (int64_t slot = slot_begin; slot < slot_end; ++slot) {
+      while (slot >= image_offsets[b + 1]) ++b;
+      const int64_t src = b * count + order[b][slot - image_offsets[b]];
       const Splat<T>& s = splats[src];
       compact_ids[slot] = static_cast<int32_t>(src);
       T* pr = params + kParams * slot;
@@ -266,24 +288,34 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       T* fe = feats + channels_ext * slot;
       for (int c = 0; c < channels; ++c) fe[c] = features[src * channels + c];
       fe[channels] = s.depth;
-      ForEachTouchedTile(s, tiles_x, [&](int64_t tile) { ++counts[tile]; });
-    }
-  }
-  for (int64_t t = 0; t < batch * num_tiles; ++t) tile_offsets[t + 1] += tile_offsets[t];
-  const int64_t num_pairs = tile_offsets[batch * num_tiles];
-  state.tile_lists = torch::empty({num_pairs}, torch::kInt32);
-  int32_t* tile_lists = state.tile_lists.data_ptr<int32_t>();
-
-  // 4. Fill the tile lists in depth order, so every list comes out sorted.
-#pragma omp parallel for schedule(dynamic) num_threads(threads)
-  for (int64_t b = 0; b < batch; ++b) {
-    std::vector<int64_t> cursor(tile_offsets + b * num_tiles, tile_offsets + (b + 1) * num_tiles);
-    for (size_t k = 0; k < order[b].size(); ++k) {
-      const int64_t slot = image_offsets[b] + k;
-      const Splat<T>& s = splats[b * count + order[b][k]];
+      const size_t before = tiles.size();
       ForEachTouchedTile(s, tiles_x, [&](int64_t tile) {
-        tile_lists[cursor[tile]++] = static_cast<int32_t>(slot);
+        tiles.push_back(static_cast<int32_t>(b * num_tiles + tile));
+        ++cursor[b * num_tiles + tile];
       });
+      slot_tile_count[slot] = static_cast<int32_t>(tiles.size() - before);
+    }
+#pragma omp barrier
+#pragma omp single
+    {
+      int64_t offset = 0;
+      for (int64_t g = 0; g < total_tiles; ++g) {
+        tile_offsets[g] = offset;
+        for (int u = 0; u < nt; ++u) {
+          const int64_t here = thread_cursor[u][g];
+          thread_cursor[u][g] = offset;
+          offset += here;
+        }
+      }
+      tile_offsets[total_tiles] = offset;
+      state.tile_lists = torch::empty({offset}, torch::kInt32);
+      tile_lists = state.tile_lists.data_ptr<int32_t>();
+    }
+    size_t next = 0;
+    for (int64_t slot = slot_begin; slot < slot_end; ++slot) {
+      for (int32_t j = 0; j < slot_tile_count[slot]; ++j) {
+        tile_lists[cursor[tiles[next++]]++] = static_cast<int32_t>(slot);
+      }
     }
   }
 
