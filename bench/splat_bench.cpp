@@ -1,11 +1,19 @@
-// Speed of the CPU Gaussian renderer (forward and backward separately, projection included), on 1
-// and 2 threads: 8,192 Gaussians at 128x128 in batches of 8, and 131,072 at 512x512 (the paper's
-// size). Gaussians lie in a shell around a head-sized sphere, 0.5-3 px standard deviations.
-//   build-x/bench/splat_bench --benchmark_counters_tabular=true
-#include <benchmark/benchmark.h>
+// Speed of the CPU Gaussian renderer, forward and backward separately (projection, binning and
+// the autograd wrapper included), on 1 and 2 threads: 8,192 Gaussians at 128x128 in batches of 8
+// (reported per image), and 131,072 at 512x512 (one image, the paper's size). Gaussians lie in a
+// shell around a head-sized sphere, 0.5-3 px standard deviations, opacities 0.2-1.
+// Prints one table: medians over repetitions (robust to other jobs on the machine) of wall-clock
+// and process CPU time (all threads), and the load average before and after.
+//   build-x/bench/splat_bench [seconds per measurement, default 2]
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <string>
+#include <vector>
 
 #include "splat/render.h"
 
@@ -33,7 +41,6 @@ BenchScene MakeScene(int64_t count, int resolution, int64_t batch) {
   s.features = torch::rand({batch, count, 3});
   // Frontal cameras at the orbit radius, OpenCV axes: looking along -z from +z.
   torch::Tensor wfc = torch::eye(4);
-  wfc[0][0] = 1;
   wfc[1][1] = -1;
   wfc[2][2] = -1;
   wfc[2][3] = distance;
@@ -44,73 +51,107 @@ BenchScene MakeScene(int64_t count, int resolution, int64_t batch) {
           .expand({batch, 3, 3})
           .contiguous();
   s.background = torch::ones({batch, 3});
+  for (torch::Tensor* t :
+       {&s.means, &s.quats, &s.scales, &s.opacities, &s.features, &s.background}) {
+    t->requires_grad_(true);  // so the forward pass keeps its backward state, as in training
+  }
   return s;
 }
 
-gh::RenderOutput Render(const BenchScene& s) {
-  return gh::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
-                             s.k_norm, s.background, s.settings);
+struct Clock {
+  std::chrono::steady_clock::time_point wall = std::chrono::steady_clock::now();
+  double cpu = CpuSeconds();
+  static double CpuSeconds() {
+    timespec t;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
+  }
+  // {wall, cpu} seconds since construction.
+  std::pair<double, double> Elapsed() const {
+    return {std::chrono::duration<double>(std::chrono::steady_clock::now() - wall).count(),
+            CpuSeconds() - cpu};
+  }
+};
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
 }
 
-double Seconds(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
+std::string LoadAverage() {
+  std::ifstream in("/proc/loadavg");
+  std::string a, b, c;
+  in >> a >> b >> c;
+  return a + " " + b + " " + c;
 }
 
-// Args: Gaussians per image, resolution, batch, threads.
-void BM_SplatForward(benchmark::State& state) {
-  at::set_num_threads(static_cast<int>(state.range(3)));
-  BenchScene s = MakeScene(state.range(0), static_cast<int>(state.range(1)), state.range(2));
-  for (torch::Tensor* t : {&s.means, &s.quats, &s.scales, &s.opacities, &s.features}) {
-    t->requires_grad_(true);  // so the forward pass keeps its backward state, as in training
-  }
-  for (auto _ : state) {
-    const auto start = std::chrono::steady_clock::now();
-    gh::RenderOutput out = Render(s);
-    benchmark::DoNotOptimize(out.features.data_ptr());
-    state.SetIterationTime(Seconds(start, std::chrono::steady_clock::now()));
-  }
-  state.counters["s_per_image"] =
-      benchmark::Counter(double(state.range(2)), benchmark::Counter::kIsIterationInvariantRate |
-                                                     benchmark::Counter::kInvert);
-}
+struct Row {
+  double fwd_wall, fwd_cpu, bwd_wall, bwd_cpu;  // ms per image, medians
+  int reps;
+};
 
-void BM_SplatBackward(benchmark::State& state) {
-  at::set_num_threads(static_cast<int>(state.range(3)));
-  BenchScene s = MakeScene(state.range(0), static_cast<int>(state.range(1)), state.range(2));
-  for (torch::Tensor* t :
-       {&s.means, &s.quats, &s.scales, &s.opacities, &s.features, &s.background}) {
-    t->requires_grad_(true);
-  }
-  const torch::Tensor weights =
-      torch::rand({state.range(2), s.settings.height, s.settings.width, 3});
-  for (auto _ : state) {
-    gh::RenderOutput out = Render(s);
+Row Measure(int64_t count, int resolution, int64_t batch, int threads, double seconds) {
+  at::set_num_threads(threads);
+  BenchScene s = MakeScene(count, resolution, batch);
+  const torch::Tensor weights = torch::rand({batch, resolution, resolution, 3});
+  std::vector<double> fw, fc, bw, bc;
+  const Clock budget;
+  for (int rep = -1; rep < 3 || budget.Elapsed().first < seconds; ++rep) {  // rep -1: warm-up
+    const Clock forward;
+    const gh::RenderOutput out =
+        gh::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
+                            s.k_norm, s.background, s.settings);
+    const auto [f_wall, f_cpu] = forward.Elapsed();
     const torch::Tensor loss = (out.features * weights).sum() + out.alpha.sum();
-    const auto start = std::chrono::steady_clock::now();
+    const Clock backward;
     loss.backward();
-    state.SetIterationTime(Seconds(start, std::chrono::steady_clock::now()));
-    for (torch::Tensor* t : {&s.means, &s.quats, &s.scales, &s.opacities, &s.features}) {
+    const auto [b_wall, b_cpu] = backward.Elapsed();
+    for (torch::Tensor* t :
+         {&s.means, &s.quats, &s.scales, &s.opacities, &s.features, &s.background}) {
       t->mutable_grad().reset();
     }
-    s.background.mutable_grad().reset();
+    if (rep < 0) continue;
+    fw.push_back(f_wall);
+    fc.push_back(f_cpu);
+    bw.push_back(b_wall);
+    bc.push_back(b_cpu);
   }
-  state.counters["s_per_image"] =
-      benchmark::Counter(double(state.range(2)), benchmark::Counter::kIsIterationInvariantRate |
-                                                     benchmark::Counter::kInvert);
+  const double per_image_ms = 1e3 / double(batch);
+  return {Median(fw) * per_image_ms, Median(fc) * per_image_ms, Median(bw) * per_image_ms,
+          Median(bc) * per_image_ms, static_cast<int>(fw.size())};
 }
-
-void Cases(benchmark::internal::Benchmark* b) {
-  for (int threads : {1, 2}) {
-    b->Args({8192, 128, 8, threads});
-    b->Args({131072, 512, 1, threads});
-  }
-  b->ArgNames({"gaussians", "res", "batch", "threads"});
-  b->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(2.0);
-}
-
-BENCHMARK(BM_SplatForward)->Apply(Cases);
-BENCHMARK(BM_SplatBackward)->Apply(Cases);
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  const double seconds = argc > 1 ? std::stod(argv[1]) : 2.0;
+  std::printf("splat_bench: CPU Gaussian renderer, ms per image (median), projection included\n");
+  std::printf("load average before: %s\n\n", LoadAverage().c_str());
+  std::printf("%-24s %7s %5s | %9s %9s | %9s %9s | %9s %9s | %7s\n", "case", "threads", "reps",
+              "fwd wall", "fwd cpu", "bwd wall", "bwd cpu", "sum wall", "sum cpu", "target");
+  struct Case {
+    const char* name;
+    int64_t count;
+    int resolution;
+    int64_t batch;
+    double target_ms;
+  };
+  const Case cases[] = {{"8k, 128x128, batch 8", 8192, 128, 8, 6.0},
+                        {"131k, 512x512, batch 1", 131072, 512, 1, 100.0}};
+  for (const Case& c : cases) {
+    double wall_1 = 0;
+    for (int threads : {1, 2}) {
+      const Row r = Measure(c.count, c.resolution, c.batch, threads, seconds);
+      const double wall = r.fwd_wall + r.bwd_wall;
+      if (threads == 1) wall_1 = wall;
+      std::printf("%-24s %7d %5d | %9.2f %9.2f | %9.2f %9.2f | %9.2f %9.2f | %7.1f", c.name,
+                  threads, r.reps, r.fwd_wall, r.fwd_cpu, r.bwd_wall, r.bwd_cpu, wall,
+                  r.fwd_cpu + r.bwd_cpu, c.target_ms);
+      if (threads == 2) std::printf("  (speed-up %.2fx)", wall_1 / wall);
+      std::printf("\n");
+    }
+  }
+  std::printf("\nload average after: %s\n", LoadAverage().c_str());
+  std::printf("cpu = process CPU time of all threads; with 2 threads it exceeds wall time.\n");
+  return 0;
+}

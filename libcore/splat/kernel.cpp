@@ -6,6 +6,9 @@
 // so only finite values reach this file.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC optimize("no-trapping-math", "no-signed-zeros", "finite-math-only")
+// The double vectors (64 bytes) are passed between inline helpers of this file only, never across
+// an ABI boundary.
+#pragma GCC diagnostic ignored "-Wpsabi"
 #endif
 #include "splat/kernel.h"
 
@@ -90,7 +93,8 @@ struct Simd<float> {
   typedef float V __attribute__((vector_size(32)));
   typedef int32_t I __attribute__((vector_size(32)));
   using Int = int32_t;
-  static V Exp(V x) {  // ExpNonPositive (fast_exp.h) lane by lane, same operations
+  // In place (a 64-byte vector return would change the ABI without AVX-512: -Wpsabi).
+  static void Exp(V& x) {  // ExpNonPositive (fast_exp.h) lane by lane, same operations
     const V lo = V{} - 30.0f, zero = V{};
     x = x < lo ? lo : x;
     x = x > zero ? zero : x;
@@ -109,7 +113,7 @@ struct Simd<float> {
     const I bits = (n + 127) << 23;
     V scale;
     std::memcpy(&scale, &bits, sizeof(scale));
-    return e * scale;
+    x = e * scale;
   }
 };
 template <>
@@ -117,10 +121,8 @@ struct Simd<double> {
   typedef double V __attribute__((vector_size(64)));
   typedef int64_t I __attribute__((vector_size(64)));
   using Int = int64_t;
-  static V Exp(V x) {
-    V r;
-    for (int i = 0; i < kTile; ++i) r[i] = ExpNonPositive(x[i]);
-    return r;
+  static void Exp(V& x) {
+    for (int i = 0; i < kTile; ++i) x[i] = ExpNonPositive(x[i]);
   }
 };
 template <typename V, typename S>
@@ -146,11 +148,11 @@ inline auto SumLanes(const V& v) {
   return sum;
 }
 
-// sigma and alpha of one Gaussian over one tile row, the same expressions forward and backward (so
-// both passes agree on every threshold). dx = mean x - pixel x for the row's 8 pixels.
+// sigma of one Gaussian over one tile row, the same expression forward and backward (so both
+// passes agree on every threshold). dx = mean x - pixel x for the row's 8 pixels.
 template <typename T, typename V = typename Simd<T>::V>
-inline V RowSigma(const V& dx, const V& sigma_x, T dy, T cb, T cc) {
-  return sigma_x + (T(0.5) * cc * dy * dy + cb * dy * dx);
+inline void RowSigma(const V& dx, const V& sigma_x, T dy, T cb, T cc, V* sigma) {
+  *sigma = sigma_x + (T(0.5) * cc * dy * dy + cb * dy * dx);
 }
 
 // Stable order of `ids` by increasing key.
@@ -375,8 +377,11 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
         for (int r = r0; r <= r1; ++r) {
           const int o = r * kTile;
           const T dy = my - (T(y0 + r) + T(0.5));
-          const V sigma = RowSigma(dx, sigma_x, dy, cb, cc);
-          V alpha = op * Simd<T>::Exp(-sigma);
+          V sigma;
+          RowSigma(dx, sigma_x, dy, cb, cc, &sigma);
+          V alpha = -sigma;
+          Simd<T>::Exp(alpha);
+          alpha *= op;
           alpha = alpha > max_alpha ? max_alpha : alpha;
           V act = Load<V>(active + o), tr = Load<V>(trans + o);
           const I valid = (act != zero) & (sigma >= zero) & (alpha >= min_alpha);
@@ -553,8 +558,10 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
           for (int c = 0; c < channels_ext; ++c) {
             f_dot_g += fe[c] * Load<V>(g_pix + size_t(c) * kTilePixels + o);
           }
-          const V sigma = RowSigma(dx, sigma_x, dy, cb, cc);
-          const V e = Simd<T>::Exp(-sigma);
+          V sigma;
+          RowSigma(dx, sigma_x, dy, cb, cc, &sigma);
+          V e = -sigma;
+          Simd<T>::Exp(e);
           const V raw = op * e;
           const V alpha = raw > max_alpha ? max_alpha : raw;
           const I valid = (k_lanes <= Load<I>(last + o)) & (sigma >= zero) & (alpha >= min_alpha);

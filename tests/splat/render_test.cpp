@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <random>
 
 #include "base/error.h"
@@ -259,6 +260,66 @@ TEST(SplatRender, BehindCameraOrOutsideImageContributesNothing) {
   inside.opacities = torch::full({1, 1}, 0.9, torch::kFloat64);
   inside.features = torch::full({1, 1, 3}, 5.0, torch::kFloat64);
   EXPECT_GT(Render(inside).alpha.max().item<double>(), 0.5);
+}
+
+TEST(SplatRender, NonFiniteGaussiansAreCulled) {
+  // The raster kernel is compiled assuming finite math; the projection must drop a Gaussian with a
+  // NaN or infinite mean, quaternion, scale or opacity, in float (training) and double alike.
+  for (const torch::ScalarType dtype : {torch::kFloat32, torch::kFloat64}) {
+    const Scene scene = RandomScene(71, 1, 30, 3, 32, 32).To(dtype);
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double inf = std::numeric_limits<double>::infinity();
+    // Four Gaussians at the scene centre, large and opaque: visible if their bad value were
+    // ignored.
+    const int extra = 4;
+    Scene more = scene;
+    const auto opts = scene.means.options();
+    torch::Tensor means = torch::zeros({1, extra, 3}, opts);
+    torch::Tensor quats = torch::tensor({1.0, 0.0, 0.0, 0.0}, opts).expand({1, extra, 4}).clone();
+    torch::Tensor scales = torch::full({1, extra, 3}, 0.05, opts);
+    torch::Tensor opacities = torch::full({1, extra}, 0.9, opts);
+    means[0][0][1] = nan;
+    quats[0][1][2] = nan;
+    scales[0][2][0] = inf;
+    opacities[0][3] = nan;
+    more.means = torch::cat({scene.means, means}, 1);
+    more.quats = torch::cat({scene.quats, quats}, 1);
+    more.scales = torch::cat({scene.scales, scales}, 1);
+    more.opacities = torch::cat({scene.opacities, opacities}, 1);
+    more.features = torch::cat({scene.features, torch::full({1, extra, 3}, 5.0, opts)}, 1);
+    const RenderOutput before = Render(scene), after = Render(more);
+    EXPECT_TRUE(torch::isfinite(after.features).all().item<bool>()) << dtype;
+    EXPECT_TRUE(torch::isfinite(after.alpha).all().item<bool>()) << dtype;
+    EXPECT_TRUE(torch::isfinite(after.depth).all().item<bool>()) << dtype;
+    EXPECT_EQ(MaxAbs(after.features - before.features), 0.0) << dtype;
+    EXPECT_EQ(MaxAbs(after.alpha - before.alpha), 0.0) << dtype;
+    EXPECT_EQ(MaxAbs(after.depth - before.depth), 0.0) << dtype;
+    // The centre Gaussians would be seen with finite values: the test scene can see them.
+    Scene finite = more;
+    finite.means = torch::cat({scene.means, torch::zeros({1, extra, 3}, opts)}, 1);
+    finite.quats = torch::cat(
+        {scene.quats, torch::tensor({1.0, 0.0, 0.0, 0.0}, opts).expand({1, extra, 4})}, 1);
+    finite.scales = torch::cat({scene.scales, torch::full({1, extra, 3}, 0.05, opts)}, 1);
+    finite.opacities = torch::cat({scene.opacities, torch::full({1, extra}, 0.9, opts)}, 1);
+    EXPECT_GT(MaxAbs(Render(finite).features - before.features), 0.5) << dtype;
+    // Gradients: the other Gaussians get exactly what they get without the bad ones, and nothing
+    // is NaN anywhere (the culled ones get zero).
+    const Loss loss(more, 13);
+    Loss scene_loss = loss;
+    const auto g_more = FastGradients(more, loss);
+    const auto g_scene = FastGradients(scene, scene_loss);
+    for (size_t k = 0; k < g_more.size(); ++k) {
+      const char* name = kNames[kDifferentiable[k]];
+      EXPECT_TRUE(torch::isfinite(g_more[k]).all().item<bool>()) << name << " " << dtype;
+      if (kDifferentiable[k] == 7) {  // background, per image
+        EXPECT_EQ(MaxAbs(g_more[k] - g_scene[k]), 0.0) << name << " " << dtype;
+        continue;
+      }
+      EXPECT_EQ(MaxAbs(g_more[k].slice(1, 0, 30) - g_scene[k]), 0.0) << name << " " << dtype;
+      EXPECT_EQ(MaxAbs(g_more[k].slice(1, 30)), 0.0) << name << " " << dtype;
+      EXPECT_GT(MaxAbs(g_scene[k]), 0.0) << name << " " << dtype;
+    }
+  }
 }
 
 // One camera on the -z side looking along +z, pixel-sized Gaussians on the axis.
