@@ -12,6 +12,7 @@
 #endif
 #include "splat/kernel.h"
 
+#include <immintrin.h>
 #include <omp.h>
 
 #include <Eigen/Core>
@@ -19,6 +20,7 @@
 #include <cstring>
 #include <limits>
 #include <numeric>
+#include <type_traits>
 #include <vector>
 
 #include "base/error.h"
@@ -68,6 +70,13 @@ void ForEachTouchedTile(const Splat<T>& s, int tiles_x, Visit visit) {
   const T radius_x = Sqrt(level * c / det), radius_y = Sqrt(level * a / det);
   const T dy_right = -b * radius_x / c;  // height of the rightmost point; the leftmost is at -dy
   auto half_width = [&](T dy) { return Sqrt(Max(T(0), a * level - det * dy * dy)); };
+  if (s.row0 / kTile == s.row1 / kTile || s.col0 / kTile == s.col1 / kTile) {
+    // One row or one column of tiles: every tile of the pixel rectangle is reached.
+    for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
+      for (int tx = s.col0 / kTile; tx <= s.col1 / kTile; ++tx) visit(int64_t(ty) * tiles_x + tx);
+    }
+    return;
+  }
   for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
     const T lo = Max(T(ty * kTile) + T(0.5) - slack - s.mean_y, -radius_y);
     const T hi = Min(T(ty * kTile + kTile) - T(0.5) + slack - s.mean_y, radius_y);
@@ -137,6 +146,11 @@ inline void Store(S* p, const V& v) {
 }
 template <typename I>
 inline bool AnyLane(const I& m) {
+#if defined(__AVX__)
+  if constexpr (sizeof(I) == 32) {
+    return _mm256_movemask_ps(reinterpret_cast<__m256>(m)) != 0;
+  }
+#endif
   bool any = false;
   for (int i = 0; i < kTile; ++i) any |= m[i] != 0;
   return any;
@@ -146,6 +160,27 @@ inline auto SumLanes(const V& v) {
   auto sum = v[0];
   for (int i = 1; i < kTile; ++i) sum += v[i];
   return sum;
+}
+
+// Adds the lane sums of the 8 vectors v[0..7] to out[0..7]: for float a transposing tree of
+// shuffles (21 vector operations instead of 8 horizontal sums).
+template <typename T, typename V>
+inline void AddLaneSums(const V* v, T* out) {
+  if constexpr (std::is_same_v<T, float>) {
+    using I = typename Simd<T>::I;
+    auto pair = [](const V& a, const V& b, I lo, I hi) {
+      return __builtin_shuffle(a, b, lo) + __builtin_shuffle(a, b, hi);
+    };
+    const I lo1 = {0, 8, 2, 10, 4, 12, 6, 14}, hi1 = {1, 9, 3, 11, 5, 13, 7, 15};
+    const I lo2 = {0, 1, 8, 9, 4, 5, 12, 13}, hi2 = {2, 3, 10, 11, 6, 7, 14, 15};
+    const I lo3 = {0, 1, 2, 3, 8, 9, 10, 11}, hi3 = {4, 5, 6, 7, 12, 13, 14, 15};
+    const V ab = pair(v[0], v[1], lo1, hi1), cd = pair(v[2], v[3], lo1, hi1);
+    const V ef = pair(v[4], v[5], lo1, hi1), gh = pair(v[6], v[7], lo1, hi1);
+    const V abcd = pair(ab, cd, lo2, hi2), efgh = pair(ef, gh, lo2, hi2);
+    Store(out, Load<V>(out) + pair(abcd, efgh, lo3, hi3));
+  } else {
+    for (int j = 0; j < kTile; ++j) out[j] += SumLanes(v[j]);
+  }
 }
 
 // sigma of one Gaussian over one tile row, the same expression forward and backward (so both
@@ -435,7 +470,7 @@ template <typename T>
 Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const ForwardState& state,
                        const torch::Tensor& grad_features_in, const torch::Tensor& grad_alpha_in,
                        const torch::Tensor& grad_depth_in) {
-  const int64_t batch = in.means.size(0), count = in.means.size(1);
+  const int64_t batch = in.means.size(0);
   const int channels = static_cast<int>(in.features.size(2));
   const int channels_ext = channels + 1;
   const int width = settings.width, height = settings.height;
@@ -549,13 +584,16 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
         const I k_lanes = I{} + k;
         const V dx = mx - px;
         const V sigma_x = T(0.5) * ca * dx * dx;
-        V s_mx = zero, s_my = zero, s_a = zero, s_b = zero, s_c = zero, s_o = zero;
+        // Lane sums of the gradients of x, y, a, b, c, opacity and of the first two feature
+        // channels (there are always two: a feature and the depth), the layout of gr[0..7].
+        V sums[8] = {zero, zero, zero, zero, zero, zero, zero, zero};
         I any = I{};
         for (int r = r0; r <= r1; ++r) {
           const int o = r * kTile;
           const T dy = my - (T(y0 + r) + T(0.5));
-          V f_dot_g = zero;  // sum_c feature_c * dL/dC_c
-          for (int c = 0; c < channels_ext; ++c) {
+          const V g0 = Load<V>(g_pix + o), g1 = Load<V>(g_pix + kTilePixels + o);
+          V f_dot_g = fe[0] * g0 + fe[1] * g1;  // sum_c feature_c * dL/dC_c
+          for (int c = 2; c < channels_ext; ++c) {
             f_dot_g += fe[c] * Load<V>(g_pix + size_t(c) * kTilePixels + o);
           }
           V sigma;
@@ -572,13 +610,15 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
               before * f_dot_g - bh * inv + Load<V>(g_a + o) * Load<V>(final_t + o) * inv;
           const I unclamped = valid & (raw <= max_alpha);
           const V g_sigma = unclamped ? -g_alpha_p * alpha : zero;
-          s_o += unclamped ? g_alpha_p * e : zero;
-          s_a += T(0.5) * g_sigma * dx * dx;
-          s_b += g_sigma * dx * dy;
-          s_c += T(0.5) * g_sigma * dy * dy;
-          s_mx += g_sigma * (ca * dx + cb * dy);
-          s_my += g_sigma * (cb * dx + cc * dy);
+          sums[0] += g_sigma * (ca * dx + cb * dy);
+          sums[1] += g_sigma * (cb * dx + cc * dy);
+          sums[2] += T(0.5) * g_sigma * dx * dx;
+          sums[3] += g_sigma * dx * dy;
+          sums[4] += T(0.5) * g_sigma * dy * dy;
+          sums[5] += unclamped ? g_alpha_p * e : zero;
           const V w = valid ? alpha * before : zero;
+          sums[6] += w * g0;
+          sums[7] += w * g1;
           Store(weight + o, w);
           Store(behind + o, bh + w * f_dot_g);
           Store(trans + o, valid ? before : tr);
@@ -586,13 +626,9 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
         }
         if (!AnyLane(any)) continue;
         T* gr = grads.data() + stride * id;
-        gr[0] += SumLanes(s_mx);
-        gr[1] += SumLanes(s_my);
-        gr[2] += SumLanes(s_a);
-        gr[3] += SumLanes(s_b);
-        gr[4] += SumLanes(s_c);
-        gr[5] += SumLanes(s_o);
-        for (int c = 0; c < channels_ext; ++c) {
+        static_assert(kGradParams == 6, "gr[0..7]: six screen-space gradients, two channels");
+        AddLaneSums(sums, gr);
+        for (int c = 2; c < channels_ext; ++c) {
           const T* gc = g_pix + size_t(c) * kTilePixels;
           V sum = zero;
           for (int r = r0; r <= r1; ++r) {
@@ -605,11 +641,11 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
   }
 
   Gradients out;
-  out.means = torch::empty_like(in.means);
-  out.quats = torch::empty_like(in.quats);
-  out.scales = torch::empty_like(in.scales);
-  out.opacities = torch::empty_like(in.opacities);
-  out.features = torch::empty_like(in.features);
+  out.means = torch::zeros_like(in.means);  // culled Gaussians get zero gradients
+  out.quats = torch::zeros_like(in.quats);
+  out.scales = torch::zeros_like(in.scales);
+  out.opacities = torch::zeros_like(in.opacities);
+  out.features = torch::zeros_like(in.features);
   out.background = torch::empty_like(in.background);
   T* g_means = out.means.data_ptr<T>();
   T* g_quats = out.quats.data_ptr<T>();
@@ -631,19 +667,10 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
     g_background[j] = sum;
   }
 
-  // Reduce the thread buffers and carry the screen-space gradients back through the projection;
-  // Gaussians that were culled get zero gradients.
+  // Reduce the thread buffers and carry the screen-space gradients back through the projection.
 #pragma omp parallel num_threads(threads)
   {
     std::vector<T> gs(stride);
-#pragma omp for schedule(static)
-    for (int64_t i = 0; i < batch * count; ++i) {
-      std::fill(g_means + 3 * i, g_means + 3 * i + 3, T(0));
-      std::fill(g_quats + 4 * i, g_quats + 4 * i + 4, T(0));
-      std::fill(g_scales + 3 * i, g_scales + 3 * i + 3, T(0));
-      std::fill(g_feats + channels * i, g_feats + channels * (i + 1), T(0));
-      g_opacities[i] = 0;
-    }
 #pragma omp for schedule(static)
     for (int64_t slot = 0; slot < num_visible; ++slot) {
       for (int64_t j = 0; j < stride; ++j) {
