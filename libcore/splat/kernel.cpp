@@ -35,6 +35,8 @@ constexpr int kTilePixels = kTile * kTile;
 constexpr int kGradParams = 6;  // gradient slots per Gaussian before the features: x, y, a, b, c, o
 constexpr int kParams = 8;      // compact_params columns: those six, then the first and last row
 
+constexpr int kPrefetch = 8;  // Gaussians ahead in a tile list to prefetch
+
 int NumThreads() { return std::max(1, at::get_num_threads()); }
 
 // std::min / std::max come from headers compiled before the optimize pragma above, and GCC does not
@@ -401,6 +403,11 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       const int32_t* list = tile_lists + begin;
       const int32_t length = static_cast<int32_t>(end - begin);
       for (int32_t k = 0; k < length; ++k) {
+        // The lists skip through the depth-sorted arrays: fetch a few Gaussians ahead.
+        if (k + kPrefetch < length) {
+          __builtin_prefetch(params + kParams * int64_t(list[k + kPrefetch]));
+          __builtin_prefetch(feats + channels_ext * int64_t(list[k + kPrefetch]));
+        }
         const T* pr = params + kParams * int64_t(list[k]);
         const T mx = pr[0] - T(x0), my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
         const int r0 = Max(static_cast<int>(pr[6]) - y0, 0);
@@ -571,6 +578,11 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
       }
       const int32_t* list = tile_lists + tile_offsets[job];
       for (int32_t k = max_last; k >= 0; --k) {
+        if (k >= kPrefetch) {
+          __builtin_prefetch(params + kParams * int64_t(list[k - kPrefetch]));
+          __builtin_prefetch(feats + channels_ext * int64_t(list[k - kPrefetch]));
+          __builtin_prefetch(grads.data() + stride * int64_t(list[k - kPrefetch]), 1);
+        }
         const int64_t id = list[k];
         const T* pr = params + kParams * id;
         // Rows the extent reaches, less those whose pixels all stopped before this Gaussian.
