@@ -477,7 +477,7 @@ template <typename T>
 Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const ForwardState& state,
                        const torch::Tensor& grad_features_in, const torch::Tensor& grad_alpha_in,
                        const torch::Tensor& grad_depth_in) {
-  const int64_t batch = in.means.size(0);
+  const int64_t batch = in.means.size(0), count = in.means.size(1);
   const int channels = static_cast<int>(in.features.size(2));
   const int channels_ext = channels + 1;
   const int width = settings.width, height = settings.height;
@@ -502,7 +502,6 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
 
   const int64_t num_visible = state.compact_ids.size(0);
   const int32_t* compact_ids = state.compact_ids.data_ptr<int32_t>();
-  const int64_t* image_offsets = state.image_offsets.data_ptr<int64_t>();
   const T* params = state.compact_params.data_ptr<T>();
   const T* feats = state.compact_features.data_ptr<T>();
   const int64_t* tile_offsets = state.tile_offsets.data_ptr<int64_t>();
@@ -679,20 +678,32 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
     g_background[j] = sum;
   }
 
-  // Reduce the thread buffers and carry the screen-space gradients back through the projection.
+  // Reduce the thread buffers and carry the screen-space gradients back through the projection,
+  // walking the Gaussians in input order (the slots are in depth order): only the thread buffers
+  // are then read out of order. Buffers of threads that did not run stay empty.
+  std::vector<const T*> buffers;
+  for (const std::vector<T>& g : thread_grads) {
+    if (!g.empty()) buffers.push_back(g.data());
+  }
+  const int64_t total = batch * count;
+  std::vector<int32_t> slot_of(size_t(total), -1);  // compact slot of each Gaussian, -1: culled
 #pragma omp parallel num_threads(threads)
   {
-    std::vector<T> gs(stride);
 #pragma omp for schedule(static)
     for (int64_t slot = 0; slot < num_visible; ++slot) {
+      slot_of[compact_ids[slot]] = static_cast<int32_t>(slot);
+    }
+    std::vector<T> gs(stride);
+#pragma omp for schedule(static)
+    for (int64_t src = 0; src < total; ++src) {
+      const int64_t slot = slot_of[src];
+      if (slot < 0) continue;
       for (int64_t j = 0; j < stride; ++j) {
         T sum = 0;
-        for (int t = 0; t < threads; ++t) sum += thread_grads[t][slot * stride + j];
+        for (const T* g : buffers) sum += g[slot * stride + j];
         gs[j] = sum;
       }
-      const int64_t src = compact_ids[slot];
-      const int64_t b =
-          std::upper_bound(image_offsets, image_offsets + batch + 1, slot) - image_offsets - 1;
+      const int64_t b = src / count;
       g_opacities[src] = gs[5];
       for (int c = 0; c < channels; ++c) g_feats[src * channels + c] = gs[kGradParams + c];
       ProjectGaussianBackward(cameras[b], means + 3 * src, quats + 4 * src, scales + 3 * src,
