@@ -312,6 +312,14 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
         std::upper_bound(image_offsets, image_offsets + batch + 1, slot_begin) - image_offsets - 1;
     for (int64_t slot = slot_begin; slot < slot_end; ++slot) {
       while (slot >= image_offsets[b + 1]) ++b;
+      // Depth order reads the projected Gaussians at random: fetch ahead (known addresses).
+      constexpr int64_t kAhead = 16;
+      if (slot + kAhead < image_offsets[b + 1]) {
+        const int64_t ahead = b * count + order[b][slot + kAhead - image_offsets[b]];
+        __builtin_prefetch(&splats[ahead]);
+        __builtin_prefetch(reinterpret_cast<const char*>(&splats[ahead]) + sizeof(Splat<T>) - 1);
+        __builtin_prefetch(features + ahead * channels);
+      }
       const int64_t src = b * count + order[b][slot - image_offsets[b]];
       const Splat<T>& s = splats[src];
       compact_ids[slot] = static_cast<int32_t>(src);
