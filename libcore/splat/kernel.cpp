@@ -33,7 +33,7 @@ namespace {
 constexpr int kTile = kSplatTileSize;
 constexpr int kTilePixels = kTile * kTile;
 constexpr int kGradParams = 6;  // gradient slots per Gaussian before the features: x, y, a, b, c, o
-constexpr int kParams = 8;      // compact_params columns: those six, then the first and last row
+constexpr int kParams = 6;      // compact_params columns: the same six
 
 constexpr int kPrefetch = 8;  // Gaussians ahead in a tile list to prefetch
 
@@ -58,11 +58,13 @@ inline double Floor(double x) { return __builtin_floor(x); }
 inline float Ceil(float x) { return __builtin_ceilf(x); }
 inline double Ceil(double x) { return __builtin_ceil(x); }
 
-// Calls visit(tile) for every tile whose pixel centres the splat's extent ellipse
-// d^T C d <= extent^2 (C the conic) reaches. Per row of tiles, the ellipse cut to the row's band of
-// pixel centres is convex, so its columns form one interval: the band's x-range, found at the
-// clamped heights of the ellipse's leftmost and rightmost points. Slack as for the pixel rectangle
-// (0.01 px, and 0.1% on the level), so no pixel with alpha >= 1/255 is missed.
+// Calls visit(tile, rows) for every tile whose pixel centres the splat's extent ellipse
+// d^T C d <= extent^2 (C the conic) reaches, with rows = r0 | r1 << 3 the first and last tile row
+// that it reaches there. Per row of tiles, the ellipse cut to the row's band of pixel centres is
+// convex, so its columns form one interval: the band's x-range, found at the clamped heights of the
+// ellipse's leftmost and rightmost points; the same per column of tiles gives the rows. Slack as
+// for the pixel rectangle (0.01 px, and 0.1% on the level), so no pixel with alpha >= 1/255 is
+// missed.
 template <typename T, typename Visit>
 void ForEachTouchedTile(const Splat<T>& s, int tiles_x, Visit visit) {
   const T slack = T(0.01);
@@ -70,25 +72,50 @@ void ForEachTouchedTile(const Splat<T>& s, int tiles_x, Visit visit) {
   const T level = s.extent_sq * T(1.001);
   const T det = a * c - b * b;
   const T radius_x = Sqrt(level * c / det), radius_y = Sqrt(level * a / det);
-  const T dy_right = -b * radius_x / c;  // height of the rightmost point; the leftmost is at -dy
-  auto half_width = [&](T dy) { return Sqrt(Max(T(0), a * level - det * dy * dy)); };
-  if (s.row0 / kTile == s.row1 / kTile || s.col0 / kTile == s.col1 / kTile) {
-    // One row or one column of tiles: every tile of the pixel rectangle is reached.
-    for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
-      for (int tx = s.col0 / kTile; tx <= s.col1 / kTile; ++tx) visit(int64_t(ty) * tiles_x + tx);
+  const int tx0 = s.col0 / kTile, tx1 = s.col1 / kTile, ty0 = s.row0 / kTile, ty1 = s.row1 / kTile;
+  // Pixel rows reached within each column of tiles (the lowest and highest points of the ellipse
+  // are at dx = -+b radius_y / a); the pixel rectangle's rows for very wide splats.
+  constexpr int kMaxColumns = 32;
+  int column_row0[kMaxColumns], column_row1[kMaxColumns];
+  const bool tight_rows = tx1 - tx0 < kMaxColumns;
+  if (tight_rows) {
+    const T dx_bottom = -b * radius_y / a;
+    for (int tx = tx0; tx <= tx1; ++tx) {
+      const T lo = Max(T(tx * kTile) + T(0.5) - slack - s.mean_x, -radius_x);
+      const T hi = Min(T(tx * kTile + kTile) - T(0.5) + slack - s.mean_x, radius_x);
+      const T d_max = Min(hi, Max(lo, dx_bottom)), d_min = Min(hi, Max(lo, -dx_bottom));
+      const T h_max = Sqrt(Max(T(0), c * level - det * d_max * d_max));
+      const T h_min = Sqrt(Max(T(0), c * level - det * d_min * d_min));
+      const T y_max = s.mean_y + (-b * d_max + h_max) / c + slack;
+      const T y_min = s.mean_y + (-b * d_min - h_min) / c - slack;
+      column_row0[tx - tx0] = Max(s.row0, static_cast<int>(Ceil(y_min - T(0.5))));
+      column_row1[tx - tx0] = lo > hi ? -1 : Min(s.row1, static_cast<int>(Floor(y_max - T(0.5))));
     }
-    return;
   }
-  for (int ty = s.row0 / kTile; ty <= s.row1 / kTile; ++ty) {
-    const T lo = Max(T(ty * kTile) + T(0.5) - slack - s.mean_y, -radius_y);
-    const T hi = Min(T(ty * kTile + kTile) - T(0.5) + slack - s.mean_y, radius_y);
-    if (lo > hi) continue;
-    const T d_right = Min(hi, Max(lo, dy_right)), d_left = Min(hi, Max(lo, -dy_right));
-    const T x_max = s.mean_x + (-b * d_right + half_width(d_right)) / a + slack;
-    const T x_min = s.mean_x + (-b * d_left - half_width(d_left)) / a - slack;
-    const int col0 = Max(s.col0, static_cast<int>(Ceil(x_min - T(0.5))));
-    const int col1 = Min(s.col1, static_cast<int>(Floor(x_max - T(0.5))));
-    for (int tx = col0 / kTile; tx <= col1 / kTile; ++tx) visit(int64_t(ty) * tiles_x + tx);
+  const T dy_right = -b * radius_x / c;  // height of the rightmost point; the leftmost is at -dy
+  const bool tight_columns = ty1 > ty0 && tx1 > tx0;
+  for (int ty = ty0; ty <= ty1; ++ty) {
+    int col0 = s.col0, col1 = s.col1;
+    if (tight_columns) {
+      const T lo = Max(T(ty * kTile) + T(0.5) - slack - s.mean_y, -radius_y);
+      const T hi = Min(T(ty * kTile + kTile) - T(0.5) + slack - s.mean_y, radius_y);
+      if (lo > hi) continue;
+      const T d_right = Min(hi, Max(lo, dy_right)), d_left = Min(hi, Max(lo, -dy_right));
+      const T w_right = Sqrt(Max(T(0), a * level - det * d_right * d_right));
+      const T w_left = Sqrt(Max(T(0), a * level - det * d_left * d_left));
+      const T x_max = s.mean_x + (-b * d_right + w_right) / a + slack;
+      const T x_min = s.mean_x + (-b * d_left - w_left) / a - slack;
+      col0 = Max(col0, static_cast<int>(Ceil(x_min - T(0.5))));
+      col1 = Min(col1, static_cast<int>(Floor(x_max - T(0.5))));
+    }
+    const int y0 = ty * kTile;
+    for (int tx = col0 / kTile; tx <= col1 / kTile; ++tx) {
+      const int row0 = tight_rows ? column_row0[tx - tx0] : s.row0;
+      const int row1 = tight_rows ? column_row1[tx - tx0] : s.row1;
+      const int r0 = Max(row0, y0) - y0, r1 = Min(row1, y0 + kTile - 1) - y0;
+      if (r0 > r1) continue;
+      visit(int64_t(ty) * tiles_x + tx, static_cast<uint8_t>(r0 | r1 << 3));
+    }
   }
 }
 
@@ -298,14 +325,17 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   state.tile_offsets = torch::empty({total_tiles + 1}, torch::kInt64);
   int64_t* tile_offsets = state.tile_offsets.data_ptr<int64_t>();
   std::vector<std::vector<int32_t>> thread_tiles(threads);   // b * num_tiles + tile, in slot order
+  std::vector<std::vector<uint8_t>> thread_rows(threads);    // the rows reached there
   std::vector<std::vector<int64_t>> thread_cursor(threads);  // per tile: count, then cursor
   std::vector<int32_t> slot_tile_count(num_visible);
   int32_t* tile_lists = nullptr;
+  uint8_t* tile_rows = nullptr;
 #pragma omp parallel num_threads(threads)
   {
     const int t = omp_get_thread_num(), nt = omp_get_num_threads();
     const int64_t slot_begin = num_visible * t / nt, slot_end = num_visible * (t + 1) / nt;
     std::vector<int32_t>& tiles = thread_tiles[t];
+    std::vector<uint8_t>& tile_rows_of_thread = thread_rows[t];
     std::vector<int64_t>& cursor = thread_cursor[t];
     cursor.assign(size_t(total_tiles), 0);
     int64_t b =
@@ -330,14 +360,13 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       pr[3] = s.conic_b;
       pr[4] = s.conic_c;
       pr[5] = s.opacity;
-      pr[6] = T(s.row0);
-      pr[7] = T(s.row1);
       T* fe = feats + channels_ext * slot;
       for (int c = 0; c < channels; ++c) fe[c] = features[src * channels + c];
       fe[channels] = s.depth;
       const size_t before = tiles.size();
-      ForEachTouchedTile(s, tiles_x, [&](int64_t tile) {
+      ForEachTouchedTile(s, tiles_x, [&](int64_t tile, uint8_t rows) {
         tiles.push_back(static_cast<int32_t>(b * num_tiles + tile));
+        tile_rows_of_thread.push_back(rows);
         ++cursor[b * num_tiles + tile];
       });
       slot_tile_count[slot] = static_cast<int32_t>(tiles.size() - before);
@@ -357,11 +386,15 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       tile_offsets[total_tiles] = offset;
       state.tile_lists = torch::empty({offset}, torch::kInt32);
       tile_lists = state.tile_lists.data_ptr<int32_t>();
+      state.tile_rows = torch::empty({offset}, torch::kUInt8);
+      tile_rows = state.tile_rows.data_ptr<uint8_t>();
     }
     size_t next = 0;
     for (int64_t slot = slot_begin; slot < slot_end; ++slot) {
       for (int32_t j = 0; j < slot_tile_count[slot]; ++j) {
-        tile_lists[cursor[tiles[next++]]++] = static_cast<int32_t>(slot);
+        const int64_t pos = cursor[tiles[next]]++;
+        tile_lists[pos] = static_cast<int32_t>(slot);
+        tile_rows[pos] = tile_rows_of_thread[next++];
       }
     }
   }
@@ -409,6 +442,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       std::fill(acc, acc + size_t(channels_ext) * kTilePixels, T(0));
       const int64_t begin = tile_offsets[job], end = tile_offsets[job + 1];
       const int32_t* list = tile_lists + begin;
+      const uint8_t* rows = tile_rows + begin;
       const int32_t length = static_cast<int32_t>(end - begin);
       for (int32_t k = 0; k < length; ++k) {
         // The lists skip through the depth-sorted arrays: fetch a few Gaussians ahead.
@@ -418,8 +452,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
         }
         const T* pr = params + kParams * int64_t(list[k]);
         const T mx = pr[0] - T(x0), my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
-        const int r0 = Max(static_cast<int>(pr[6]) - y0, 0);
-        const int r1 = Min(static_cast<int>(pr[7]) - y0, kTile - 1);
+        const int r0 = rows[k] & 7, r1 = rows[k] >> 3;
         const I k_lanes = I{} + k;
         I any = I{};
         const V dx = mx - px;
@@ -514,6 +547,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
   const T* feats = state.compact_features.data_ptr<T>();
   const int64_t* tile_offsets = state.tile_offsets.data_ptr<int64_t>();
   const int32_t* tile_lists = state.tile_lists.data_ptr<int32_t>();
+  const uint8_t* tile_rows = state.tile_rows.data_ptr<uint8_t>();
   const T* final_trans = state.final_transmittance.data_ptr<T>();
   const int32_t* last_contributor = state.last_contributor.data_ptr<int32_t>();
   const T* background = in.background.data_ptr<T>();
@@ -584,6 +618,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
         row_last[p / kTile] = Max(row_last[p / kTile], pixel_last);
       }
       const int32_t* list = tile_lists + tile_offsets[job];
+      const uint8_t* rows = tile_rows + tile_offsets[job];
       for (int32_t k = max_last; k >= 0; --k) {
         if (k >= kPrefetch) {
           __builtin_prefetch(params + kParams * int64_t(list[k - kPrefetch]));
@@ -593,8 +628,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
         const int64_t id = list[k];
         const T* pr = params + kParams * id;
         // Rows the extent reaches, less those whose pixels all stopped before this Gaussian.
-        int r0 = Max(static_cast<int>(pr[6]) - y0, 0);
-        int r1 = Min(static_cast<int>(pr[7]) - y0, kTile - 1);
+        int r0 = rows[k] & 7, r1 = rows[k] >> 3;
         while (r0 <= r1 && row_last[r0] < k) ++r0;
         while (r1 >= r0 && row_last[r1] < k) --r1;
         if (r0 > r1) continue;

@@ -13,10 +13,11 @@ namespace gh::splat {
 struct ForwardState {
   torch::Tensor compact_ids;    // int32 [V]: b*N+n of each visible Gaussian, depth-sorted per image
   torch::Tensor image_offsets;  // int64 [B+1]: image b owns compact slots [off[b], off[b+1])
-  torch::Tensor compact_params;       // scalar [V,6]: pixel mean x, y; conic a, b, c; opacity
-  torch::Tensor compact_features;     // scalar [V,C+1]: the features, then the camera depth
-  torch::Tensor tile_offsets;         // int64 [B*tiles+1]: CSR offsets into tile_lists
-  torch::Tensor tile_lists;           // int32 [pairs]: compact ids per tile, front to back
+  torch::Tensor compact_params;    // scalar [V,6]: pixel mean x, y; conic a, b, c; opacity
+  torch::Tensor compact_features;  // scalar [V,C+1]: the features, then the camera depth
+  torch::Tensor tile_offsets;      // int64 [B*tiles+1]: CSR offsets into tile_lists
+  torch::Tensor tile_lists;        // int32 [pairs]: compact ids per tile, front to back
+  torch::Tensor tile_rows;         // uint8 [pairs]: first and last tile row reached, r0 | r1 << 3
   torch::Tensor final_transmittance;  // scalar [B,H,W]
   torch::Tensor last_contributor;     // int32 [B,H,W]: position in the tile's list, -1 when none
 };

@@ -98,6 +98,7 @@ class SplatFunction : public torch::autograd::Function<SplatFunction> {
     ctx->saved_data["compact_features"] = r.state.compact_features;
     ctx->saved_data["tile_offsets"] = r.state.tile_offsets;
     ctx->saved_data["tile_lists"] = r.state.tile_lists;
+    ctx->saved_data["tile_rows"] = r.state.tile_rows;
     ctx->saved_data["final_transmittance"] = r.state.final_transmittance;
     ctx->saved_data["last_contributor"] = r.state.last_contributor;
     return {r.features, r.alpha, r.depth_sum};
@@ -113,6 +114,7 @@ class SplatFunction : public torch::autograd::Function<SplatFunction> {
     state.compact_features = ctx->saved_data["compact_features"].toTensor();
     state.tile_offsets = ctx->saved_data["tile_offsets"].toTensor();
     state.tile_lists = ctx->saved_data["tile_lists"].toTensor();
+    state.tile_rows = ctx->saved_data["tile_rows"].toTensor();
     state.final_transmittance = ctx->saved_data["final_transmittance"].toTensor();
     state.last_contributor = ctx->saved_data["last_contributor"].toTensor();
     const splat::Gradients g = splat::Backward(in, SettingsFromContext(ctx), state, grad_outputs[0],

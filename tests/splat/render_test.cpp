@@ -197,6 +197,32 @@ TEST(SplatRender, FastMatchesReferenceInDouble) {
   }
 }
 
+TEST(SplatRender, LargeElongatedGaussiansMatchReference) {
+  // Splats of 1-20 px across many 8x8 tiles, thin and rotated: the tile binning and the rows a
+  // Gaussian reaches in each tile follow its ellipse, not its bounding box; nothing may be lost.
+  for (uint32_t seed : {5u, 6u}) {
+    Scene scene = RandomScene(seed, 1, 40, 3, 70, 53);
+    torch::manual_seed(seed);
+    scene.scales = scene.scales * torch::tensor({12.0, 1.0, 4.0}, torch::kFloat64) *
+                   (0.5 + torch::rand({1, 40, 1}, torch::kFloat64));
+    const RenderOutput fast = Render(scene);
+    const test::ReferenceOutput ref =
+        ReferenceRender(scene.means, scene.quats, scene.scales, scene.opacities, scene.features,
+                        scene.world_from_cam, scene.k_norm, scene.background, scene.settings);
+    EXPECT_LT(MaxAbs(fast.features - ref.features), 1e-10) << seed;
+    EXPECT_LT(MaxAbs(fast.alpha - ref.alpha), 1e-10) << seed;
+    EXPECT_LT(MaxAbs(fast.depth - ref.depth), 1e-9) << seed;
+    EXPECT_GT(ref.alpha.max().item<double>(), 0.9);
+    const Loss loss(scene, seed + 200);
+    const auto g_fast = FastGradients(scene, loss);
+    const auto g_ref = ReferenceGradients(scene, loss);
+    for (size_t k = 0; k < g_fast.size(); ++k) {
+      const double scale = MaxAbs(g_ref[k]);
+      EXPECT_LT(MaxAbs(g_fast[k] - g_ref[k]), 1e-8 * (1 + scale)) << kNames[kDifferentiable[k]];
+    }
+  }
+}
+
 TEST(SplatRender, FloatKernelMatchesDoubleReference) {
   const Scene scene64 = RandomScene(11, 2, 200, 3, 64, 48);
   const Scene scene32 = scene64.To(torch::kFloat32);
