@@ -1,9 +1,10 @@
-// Splatting kernels: EWA projection, depth sort, tile binning, front-to-back compositing and their
-// hand-written backward passes. Layout and thresholds follow gsplat (../shared/notes/splatting.md).
-// GCC if-converts the float selects of the pixel loops (and so vectorises them) only when it may
-// assume no traps, no NaNs and no signed zeros; otherwise the scalar fallback runs, ~10x slower.
-// The projection (projection.cpp, IEEE semantics) culls every Gaussian with a non-finite parameter,
-// so only finite values reach this file.
+// Splatting kernels: depth sort, tile binning, front-to-back compositing and its hand-written
+// backward pass (the EWA projection and its backward are in projection.cpp). Layout and thresholds
+// follow gsplat (../shared/notes/splatting.md). The pixel loops work on GCC vector types, one tile
+// row (8 floats: one AVX register) at a time, over only the rows of a tile that a Gaussian's
+// ellipse reaches. The file is compiled assuming finite math (no traps, NaNs or signed zeros),
+// which lets GCC keep the scalar parts branch-free; projection.cpp (IEEE semantics) culls every
+// Gaussian with a non-finite parameter, so only finite values reach this file.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC optimize("no-trapping-math", "no-signed-zeros", "finite-math-only")
 // The double vectors (64 bytes) are passed between inline helpers of this file only, never across
