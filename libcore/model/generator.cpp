@@ -218,8 +218,8 @@ void GeneratorImpl::Build() {
   GH_CHECK_OPTION(c.scale_init_spacing > 0.0, "scale_init_spacing", "must be positive");
   GH_CHECK_OPTION(c.torgb_init > 0.0, "torgb_init", "must be positive");
   GH_CHECK_OPTION(c.pca_components > 0, "pca", "has no components");
-  mapping = register_module("mapping",
-                            MappingNetwork(c.z_dim, kCameraLabelDim, c.w_dim, 2, c.mapping_layers));
+  mapping = register_module("mapping", MappingNetwork(c.z_dim, kCameraLabelDim, c.w_dim, 2,
+                                                      c.mapping_layers, c.mapping_lr_mult));
   geom_hidden = register_module("geom_hidden", FullyConnected(c.w_dim, c.w_dim, true));
   // Small output weights: theta starts near 0, the PCA mean hair.
   geom_out =

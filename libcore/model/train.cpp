@@ -31,6 +31,38 @@ using torch::indexing::Slice;
 constexpr const char* kSnapshotFormat = "3dgh.snapshot";
 constexpr int kSnapshotVersion = 1;
 
+void to_json(Json& nlohmann_json_j, const TrainOptions& nlohmann_json_t) {
+  NLOHMANN_JSON_EXPAND(NLOHMANN_JSON_PASTE(
+      NLOHMANN_JSON_TO, data, templates, pca, out, profile, deviations, resume, device, threads,
+      seed, w_dim, mapping_layers, mapping_lr_mult, texture_res, g_channel_base, g_channel_max,
+      use_noise, attention_tokens, attention_heads, face_offset_clamp_mm, hair_offset_clamp_mm,
+      scale_cap_mm, scale_init_mm, image_res, d_channel_base, d_channel_max, d_cmap_dim,
+      d_mapping_layers, mbstd_group, batch, total_kimg, g_lr))
+  NLOHMANN_JSON_EXPAND(NLOHMANN_JSON_PASTE(
+      NLOHMANN_JSON_TO, d_lr, adam_beta1, adam_beta2, r1_gamma, r1_interval, ema_kimg, ema_rampup,
+      blur_init_sigma, blur_fade_kimg, gpc_prob, gpc_ramp_kimg, face_drop_prob, adversarial,
+      lambda_adv, lambda_rgb, lambda_mask, lambda_seg, lambda_seg_mesh, lambda_pos, lambda_scale,
+      lambda_uv, scale_min_mm, scale_max_mm, kimg_per_tick, snapshot_ticks, grid_seeds, grid_yaws,
+      eval_seeds, eval_cameras, baseline_subjects, loader_threads, prefetch_batches))
+}
+
+void from_json(const Json& nlohmann_json_j, TrainOptions& nlohmann_json_t) {
+  const TrainOptions nlohmann_json_default_obj;
+  NLOHMANN_JSON_EXPAND(NLOHMANN_JSON_PASTE(
+      NLOHMANN_JSON_FROM_WITH_DEFAULT, data, templates, pca, out, profile, deviations, resume,
+      device, threads, seed, w_dim, mapping_layers, mapping_lr_mult, texture_res, g_channel_base,
+      g_channel_max, use_noise, attention_tokens, attention_heads, face_offset_clamp_mm,
+      hair_offset_clamp_mm, scale_cap_mm, scale_init_mm, image_res, d_channel_base, d_channel_max,
+      d_cmap_dim, d_mapping_layers, mbstd_group, batch, total_kimg, g_lr))
+  NLOHMANN_JSON_EXPAND(NLOHMANN_JSON_PASTE(
+      NLOHMANN_JSON_FROM_WITH_DEFAULT, d_lr, adam_beta1, adam_beta2, r1_gamma, r1_interval,
+      ema_kimg, ema_rampup, blur_init_sigma, blur_fade_kimg, gpc_prob, gpc_ramp_kimg,
+      face_drop_prob, adversarial, lambda_adv, lambda_rgb, lambda_mask, lambda_seg, lambda_seg_mesh,
+      lambda_pos, lambda_scale, lambda_uv, scale_min_mm, scale_max_mm, kimg_per_tick,
+      snapshot_ticks, grid_seeds, grid_yaws, eval_seeds, eval_cameras, baseline_subjects,
+      loader_threads, prefetch_batches))
+}
+
 void TrainOptions::Check() const {
   GH_CHECK_OPTION(!data.empty(), "data", "is required (a dataset folder from make-dataset)");
   GH_CHECK_OPTION(!templates.empty(), "templates", "is required (make-dataset templates)");
@@ -41,6 +73,8 @@ void TrainOptions::Check() const {
   GH_CHECK_OPTION(seed >= 0, "seed", "must be non-negative");
   GH_CHECK_OPTION(w_dim >= 8, "w_dim", "must be at least 8");
   GH_CHECK_OPTION(mapping_layers >= 1, "mapping_layers", "must be at least 1");
+  GH_CHECK_OPTION(mapping_lr_mult > 0.0 && mapping_lr_mult <= 10.0, "mapping_lr_mult",
+                  "must be in (0, 10]");
   auto pow2 = [](int v) { return v >= 4 && (v & (v - 1)) == 0; };
   GH_CHECK_OPTION(pow2(texture_res), "texture_res", "must be a power of two >= 4");
   GH_CHECK_OPTION(pow2(image_res) && image_res >= 8, "image_res", "must be a power of two >= 8");
@@ -98,6 +132,7 @@ GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& o) {
   GeneratorConfig c;
   c.w_dim = o.w_dim;
   c.mapping_layers = o.mapping_layers;
+  c.mapping_lr_mult = o.mapping_lr_mult;
   c.texture_res = o.texture_res;
   c.channel_base = o.g_channel_base;
   c.channel_max = o.g_channel_max;

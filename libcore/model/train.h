@@ -30,6 +30,7 @@ struct TrainOptions {
   // Generator architecture (see GeneratorConfig).
   int w_dim = 512;                     // dimensions of each of w_hair and w_face
   int mapping_layers = 2;              // FC layers of the mapping network
+  double mapping_lr_mult = 0.01;       // learning-rate multiplier of the mapping (StyleGAN: 0.01)
   int texture_res = 256;               // texels per side of the hair and face textures
   int g_channel_base = 32768;          // synthesis channels at res r: min(base / r, max)
   int g_channel_max = 512;             // synthesis channel cap
@@ -92,16 +93,10 @@ struct TrainOptions {
 
   void Check() const;
 };
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(
-    TrainOptions, data, templates, pca, out, profile, deviations, resume, device, threads, seed,
-    w_dim, mapping_layers, texture_res, g_channel_base, g_channel_max, use_noise, attention_tokens,
-    attention_heads, face_offset_clamp_mm, hair_offset_clamp_mm, scale_cap_mm, scale_init_mm,
-    image_res, d_channel_base, d_channel_max, d_cmap_dim, d_mapping_layers, mbstd_group, batch,
-    total_kimg, g_lr, d_lr, adam_beta1, adam_beta2, r1_gamma, r1_interval, ema_kimg, ema_rampup,
-    blur_init_sigma, blur_fade_kimg, gpc_prob, gpc_ramp_kimg, face_drop_prob, adversarial,
-    lambda_adv, lambda_rgb, lambda_mask, lambda_seg, lambda_seg_mesh, lambda_pos, lambda_scale,
-    lambda_uv, scale_min_mm, scale_max_mm, kimg_per_tick, snapshot_ticks, grid_seeds, grid_yaws,
-    eval_seeds, eval_cameras, baseline_subjects, loader_threads, prefetch_batches)
+// JSON of the options (every field; missing fields keep their defaults). Written by hand: the
+// struct has more fields than nlohmann's macro takes.
+void to_json(Json& j, const TrainOptions& o);
+void from_json(const Json& j, TrainOptions& o);
 
 // What a finished (or resumed and finished) run reports.
 struct TrainSummary {

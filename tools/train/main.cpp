@@ -64,5 +64,11 @@ int main(int argc, char** argv) {
   app.add_option("--eval-cameras", o.eval_cameras, "held-out cameras per subject");
   app.add_option("--grid-seeds", o.grid_seeds, "seeds of the fakes grids");
   app.add_option("--adversarial", o.adversarial, "train with the discriminator");
+  app.add_option("--g-lr", o.g_lr, "generator Adam learning rate");
+  app.add_option("--d-lr", o.d_lr, "discriminator Adam learning rate");
+  app.add_option("--mapping-lr-mult", o.mapping_lr_mult, "learning-rate multiplier of the mapping");
+  app.add_option("--lambda-adv", o.lambda_adv, "weight of the adversarial loss");
+  app.add_option("--baseline-subjects", o.baseline_subjects,
+                 "teacher subjects averaged per camera for the fidelity baseline");
   return gh::tool::Main(app, stages, argc, argv);
 }
