@@ -36,7 +36,7 @@ constexpr int kTilePixels = kTile * kTile;
 constexpr int kGradParams = 6;  // gradient slots per Gaussian before the features: x, y, a, b, c, o
 constexpr int kParams = 6;      // compact_params columns: the same six
 
-constexpr int kPrefetch = 8;  // Gaussians ahead in a tile list to prefetch
+constexpr int kPrefetch = 16;  // Gaussians ahead in a tile list to prefetch
 
 int NumThreads() { return std::max(1, at::get_num_threads()); }
 
