@@ -530,6 +530,14 @@ void RunSwap(const SwapOptions& o) {
     }
     WriteImage((dir / "swap_grid.png").string(),
                MakeGrid(cells, static_cast<int>(yaws.size()), 2, 1.0f));
+    std::string rows = "face seed, hair seed";
+    for (double omega : omegas) {
+      char text[48];
+      std::snprintf(text, sizeof(text), ", swap at omega %g", omega);
+      rows += text;
+    }
+    LogInfo("%s: rows %s; columns yaw %s", (dir / "swap_grid.png").c_str(), rows.c_str(),
+            o.yaws.c_str());
     if (!o.interpolate.empty()) {
       // Latent interpolation strip: lerp one latent from face_seed's to hair_seed's, keep the
       // other.

@@ -107,8 +107,8 @@ TEST(PipelineTest, TinyProfileRunsEveryStageAndRerunsOnlyWhatIsStale) {
     ExpectFile(out / "render" / "seed0001" / "turntable" /
                ("frame_000" + std::to_string(i) + ".png"));
   }
-  ExpectFile(out / "swap" / "face0000_hair0001" / "swap_grid.png");
-  ExpectFile(out / "swap" / "face0000_hair0001" / "lerp_hair.png");
+  ExpectFile(out / "swap" / "face0000_hair0002" / "swap_grid.png");
+  ExpectFile(out / "swap" / "face0000_hair0002" / "lerp_hair.png");
   // 8. evaluation: metrics appended to the run folder, in the built-in feature space
   const Json fd = LastJsonLine(out / "run" / "metric-fd_builtin.jsonl");
   for (const char* k :
