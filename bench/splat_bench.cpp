@@ -4,7 +4,8 @@
 // shell around a head-sized sphere, 0.5-3 px standard deviations, opacities 0.2-1.
 // Prints one table: medians over repetitions (robust to other jobs on the machine) of wall-clock
 // and process CPU time (all threads), and the load average before and after.
-//   build-x/bench/splat_bench [seconds per measurement, default 2]
+//   build-x/bench/splat_bench [seconds per measurement, default 2] [thread counts, default 1,2]
+// GH_SPLAT_PHASES=1 in the environment prints each pass's phase timings to stderr.
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -125,6 +126,10 @@ Row Measure(int64_t count, int resolution, int64_t batch, int threads, double se
 
 int main(int argc, char** argv) {
   const double seconds = argc > 1 ? std::stod(argv[1]) : 2.0;
+  std::vector<int> thread_counts;
+  for (const char c : std::string(argc > 2 ? argv[2] : "1,2")) {
+    if (c >= '1' && c <= '9') thread_counts.push_back(c - '0');
+  }
   std::printf("splat_bench: CPU Gaussian renderer, ms per image (median), projection included\n");
   std::printf("load average before: %s\n\n", LoadAverage().c_str());
   std::printf("%-24s %7s %5s | %9s %9s | %9s %9s | %9s %9s | %7s\n", "case", "threads", "reps",
@@ -140,14 +145,14 @@ int main(int argc, char** argv) {
                         {"131k, 512x512, batch 1", 131072, 512, 1, 100.0}};
   for (const Case& c : cases) {
     double wall_1 = 0;
-    for (int threads : {1, 2}) {
+    for (int threads : thread_counts) {
       const Row r = Measure(c.count, c.resolution, c.batch, threads, seconds);
       const double wall = r.fwd_wall + r.bwd_wall;
       if (threads == 1) wall_1 = wall;
       std::printf("%-24s %7d %5d | %9.2f %9.2f | %9.2f %9.2f | %9.2f %9.2f | %7.1f", c.name,
                   threads, r.reps, r.fwd_wall, r.fwd_cpu, r.bwd_wall, r.bwd_cpu, wall,
                   r.fwd_cpu + r.bwd_cpu, c.target_ms);
-      if (threads == 2) std::printf("  (speed-up %.2fx)", wall_1 / wall);
+      if (threads == 2 && wall_1 > 0) std::printf("  (speed-up %.2fx)", wall_1 / wall);
       std::printf("\n");
     }
   }

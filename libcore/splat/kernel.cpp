@@ -15,12 +15,18 @@
 
 #include <immintrin.h>
 #include <omp.h>
+#include <sys/resource.h>
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <numeric>
+#include <string>
 #include <type_traits>
 #include <vector>
 
@@ -39,6 +45,41 @@ constexpr int kParams = 6;      // compact_params columns: the same six
 constexpr int kPrefetch = 16;  // Gaussians ahead in a tile list to prefetch
 
 int NumThreads() { return std::max(1, at::get_num_threads()); }
+
+// Wall time of each phase of a pass, printed to stderr when GH_SPLAT_PHASES is set (for profiling
+// with the benchmark; off by default, one getenv per pass).
+class PhaseTimer {
+ public:
+  explicit PhaseTimer(const char* pass) : on_(std::getenv("GH_SPLAT_PHASES") != nullptr) {
+    if (!on_) return;
+    line_ = pass;
+    rusage usage;
+    getrusage(RUSAGE_SELF, &usage);
+    faults_ = usage.ru_minflt;
+  }
+  void Mark(const char* phase) {
+    if (!on_) return;
+    const auto now = std::chrono::steady_clock::now();
+    rusage usage;
+    getrusage(RUSAGE_SELF, &usage);
+    char text[96];
+    std::snprintf(text, sizeof(text), " %s=%.3f pf_%s=%ld", phase,
+                  1e3 * std::chrono::duration<double>(now - last_).count(), phase,
+                  usage.ru_minflt - faults_);
+    line_ += text;
+    last_ = now;
+    faults_ = usage.ru_minflt;
+  }
+  ~PhaseTimer() {
+    if (on_) std::fprintf(stderr, "%s\n", line_.c_str());
+  }
+
+ private:
+  bool on_;
+  std::string line_;
+  long faults_ = 0;
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
 
 // std::min / std::max come from headers compiled before the optimize pragma above, and GCC does not
 // inline across differing options: local versions keep the pixel loops call-free (and vectorised).
@@ -261,6 +302,7 @@ void SortByDepth(std::vector<double>& keys, std::vector<int32_t>& ids) {
 
 template <typename T>
 ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
+  PhaseTimer timer("fwd");
   const int64_t batch = in.means.size(0), count = in.means.size(1);
   const int channels = static_cast<int>(in.features.size(2));
   const int channels_ext = channels + 1;  // the features, then the camera depth
@@ -281,10 +323,13 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
                                  in.k_norm.data_ptr<T>() + 9 * b, width, height);
   }
 
+  timer.Mark("cameras");
   // 1. Project every Gaussian.
   const int64_t total = batch * count;
-  std::vector<Splat<T>> splats(total);
-  std::vector<uint8_t> visible(total);
+  // Left uninitialised (new[] of trivial types): zeroing them on this thread would be serial and
+  // would leave every cache line in this core, for the other threads to fetch before writing.
+  const std::unique_ptr<Splat<T>[]> splats(new Splat<T>[total]);
+  const std::unique_ptr<uint8_t[]> visible(new uint8_t[total]);
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (int64_t i = 0; i < total; ++i) {
     const int64_t b = i / count;
@@ -292,11 +337,13 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
                                  opacities[i], settings, &splats[i]);
   }
 
+  timer.Mark("project");
   // 2. Depth-sort the visible Gaussians of each image.
   std::vector<std::vector<int32_t>> order(batch);
 #pragma omp parallel for schedule(dynamic) num_threads(threads)
   for (int64_t b = 0; b < batch; ++b) {
-    std::vector<int32_t>& ids = order[b];
+    // Local vectors, moved in at the end: the headers in `order` share cache lines between images.
+    std::vector<int32_t> ids;
     std::vector<T> keys;
     for (int64_t n = 0; n < count; ++n) {
       if (!visible[b * count + n]) continue;
@@ -304,7 +351,9 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       keys.push_back(splats[b * count + n].depth);
     }
     SortByDepth(keys, ids);
+    order[b] = std::move(ids);
   }
+  timer.Mark("sort");
   ForwardState state;
   state.image_offsets = torch::zeros({batch + 1}, torch::kInt64);
   int64_t* image_offsets = state.image_offsets.data_ptr<int64_t>();
@@ -318,17 +367,23 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   T* params = state.compact_params.data_ptr<T>();
   T* feats = state.compact_features.data_ptr<T>();
 
+  timer.Mark("offsets_alloc");
   // 3. Gather the visible ones in depth order and find their tiles, each thread for one contiguous
   // range of compact slots (all images at once, so one large image is binned in parallel too).
-  // 4. Fill the tile lists: within a tile, thread t's slots follow those of threads < t, so with
-  // per-thread cursors every list comes out in depth order.
+  // 4. Fill the tile lists: within a tile, thread t's slots follow those of threads < t, so every
+  // list comes out in depth order. Threads never write into the same lists: each first sorts its
+  // pairs by tile into its own arrays, then copies whole segments for one contiguous range of
+  // tiles (scattering straight into the shared lists made the threads fight over cache lines, as
+  // two threads' segments of a tile share lines).
   const int64_t total_tiles = batch * num_tiles;
   state.tile_offsets = torch::empty({total_tiles + 1}, torch::kInt64);
   int64_t* tile_offsets = state.tile_offsets.data_ptr<int64_t>();
   std::vector<std::vector<int32_t>> thread_tiles(threads);   // b * num_tiles + tile, in slot order
   std::vector<std::vector<uint8_t>> thread_rows(threads);    // the rows reached there
-  std::vector<std::vector<int64_t>> thread_cursor(threads);  // per tile: count, then cursor
-  std::vector<int32_t> slot_tile_count(num_visible);
+  std::vector<std::vector<int64_t>> thread_cursor(threads);  // per tile: count, then own offset
+  std::vector<std::vector<int32_t>> thread_lists(threads);   // the thread's pairs by tile
+  std::vector<std::vector<uint8_t>> thread_list_rows(threads);
+  const std::unique_ptr<int32_t[]> slot_tile_count(new int32_t[num_visible]);
   int32_t* tile_lists = nullptr;
   uint8_t* tile_rows = nullptr;
 #pragma omp parallel num_threads(threads)
@@ -372,16 +427,45 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       });
       slot_tile_count[slot] = static_cast<int32_t>(tiles.size() - before);
     }
+    // With several threads: the thread's own pairs sorted by tile (counting sort into private
+    // arrays); cursor becomes the own offsets, one entry longer (the thread's pair count).
+    auto scatter = [&](int32_t* lists, uint8_t* list_rows) {
+      size_t next = 0;
+      for (int64_t slot = slot_begin; slot < slot_end; ++slot) {
+        for (int32_t j = 0; j < slot_tile_count[slot]; ++j) {
+          const int64_t pos = cursor[tiles[next]]++;
+          lists[pos] = static_cast<int32_t>(slot);
+          list_rows[pos] = tile_rows_of_thread[next++];
+        }
+      }
+    };
+    if (nt > 1) {
+      int64_t offset = 0;
+      cursor.push_back(0);
+      for (int64_t g = 0; g <= total_tiles; ++g) {
+        const int64_t here = cursor[g];
+        cursor[g] = offset;
+        offset += here;
+      }
+      std::vector<int64_t> own(cursor);
+      thread_lists[t].resize(tiles.size());
+      thread_list_rows[t].resize(tiles.size());
+      scatter(thread_lists[t].data(), thread_list_rows[t].data());
+      cursor.swap(own);
+    }
 #pragma omp barrier
 #pragma omp single
     {
+      timer.Mark("bin");
       int64_t offset = 0;
       for (int64_t g = 0; g < total_tiles; ++g) {
         tile_offsets[g] = offset;
-        for (int u = 0; u < nt; ++u) {
-          const int64_t here = thread_cursor[u][g];
-          thread_cursor[u][g] = offset;
+        if (nt == 1) {
+          const int64_t here = thread_cursor[0][g];
+          thread_cursor[0][g] = offset;
           offset += here;
+        } else {
+          for (int u = 0; u < nt; ++u) offset += thread_cursor[u][g + 1] - thread_cursor[u][g];
         }
       }
       tile_offsets[total_tiles] = offset;
@@ -389,18 +473,36 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       tile_lists = state.tile_lists.data_ptr<int32_t>();
       state.tile_rows = torch::empty({offset}, torch::kUInt8);
       tile_rows = state.tile_rows.data_ptr<uint8_t>();
+      timer.Mark("prefix");
     }
-    size_t next = 0;
-    for (int64_t slot = slot_begin; slot < slot_end; ++slot) {
-      for (int32_t j = 0; j < slot_tile_count[slot]; ++j) {
-        const int64_t pos = cursor[tiles[next]]++;
-        tile_lists[pos] = static_cast<int32_t>(slot);
-        tile_rows[pos] = tile_rows_of_thread[next++];
+    if (nt == 1) {
+      scatter(tile_lists, tile_rows);
+    } else {
+      // Whole tiles, a contiguous range with about an equal share of the pairs per thread.
+      const int64_t pairs = tile_offsets[total_tiles];
+      const int64_t g_begin =
+          std::lower_bound(tile_offsets, tile_offsets + total_tiles, pairs * t / nt) - tile_offsets;
+      const int64_t g_end = t + 1 == nt ? total_tiles
+                                        : std::lower_bound(tile_offsets, tile_offsets + total_tiles,
+                                                           pairs * (t + 1) / nt) -
+                                              tile_offsets;
+      for (int64_t g = g_begin; g < g_end; ++g) {
+        int64_t pos = tile_offsets[g];
+        for (int u = 0; u < nt; ++u) {
+          const int64_t from = thread_cursor[u][g], n = thread_cursor[u][g + 1] - from;
+          if (n == 0) continue;
+          std::memcpy(tile_lists + pos, thread_lists[u].data() + from, n * sizeof(int32_t));
+          std::memcpy(tile_rows + pos, thread_list_rows[u].data() + from, n);
+          pos += n;
+        }
       }
     }
   }
 
-  // 5. Composite front to back, one (image, tile) per task.
+  timer.Mark("fill");
+  // 5. Composite front to back, one row of tiles of one image per task, so that threads write
+  // disjoint stretches of the outputs (a tile row of 8 pixels is only part of a cache line) and
+  // share fewer Gaussians. Rows with the most pairs first, so the dynamic schedule balances.
   ForwardResult result;
   result.features = torch::empty({batch, height, width, channels}, scalar_options);
   result.alpha = torch::empty({batch, height, width}, scalar_options);
@@ -413,6 +515,18 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   T* out_transmittance = state.final_transmittance.data_ptr<T>();
   int32_t* out_last = state.last_contributor.data_ptr<int32_t>();
 
+  const int64_t num_row_jobs = batch * tiles_y;
+  std::vector<int64_t> row_jobs(num_row_jobs), row_work(num_row_jobs);
+  for (int64_t j = 0; j < num_row_jobs; ++j) {
+    const int64_t first_tile = j * tiles_x;  // images are stored row after row of tiles
+    row_jobs[j] = j;
+    // Pairs, plus a per-tile share for the fixed cost of a tile.
+    row_work[j] = tile_offsets[first_tile + tiles_x] - tile_offsets[first_tile] + 8 * tiles_x;
+  }
+  std::stable_sort(row_jobs.begin(), row_jobs.end(),
+                   [&](int64_t i, int64_t j) { return row_work[i] > row_work[j]; });
+
+  timer.Mark("out_alloc");
   using V = typename Simd<T>::V;
   using I = typename Simd<T>::I;
   using Int = typename Simd<T>::Int;
@@ -430,87 +544,93 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
     const V min_alpha = zero + T(kSplatMinAlpha), min_trans = zero + T(kSplatMinTransmittance);
 
 #pragma omp for schedule(dynamic)
-    for (int64_t job = 0; job < batch * num_tiles; ++job) {
-      const int64_t b = job / num_tiles;
-      const int tile = static_cast<int>(job % num_tiles);
-      const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
-      for (int p = 0; p < kTilePixels; ++p) {
-        const int x = x0 + p % kTile, y = y0 + p / kTile;
-        trans[p] = 1;
-        active[p] = (x < width && y < height) ? T(1) : T(0);
-        last[p] = -1;
-      }
-      std::fill(acc, acc + size_t(channels_ext) * kTilePixels, T(0));
-      const int64_t begin = tile_offsets[job], end = tile_offsets[job + 1];
-      const int32_t* list = tile_lists + begin;
-      const uint8_t* rows = tile_rows + begin;
-      const int32_t length = static_cast<int32_t>(end - begin);
-      for (int32_t k = 0; k < length; ++k) {
-        // The lists skip through the depth-sorted arrays: fetch a few Gaussians ahead.
-        if (k + kPrefetch < length) {
-          __builtin_prefetch(params + kParams * int64_t(list[k + kPrefetch]));
-          __builtin_prefetch(feats + channels_ext * int64_t(list[k + kPrefetch]));
+    for (int64_t rank = 0; rank < num_row_jobs; ++rank) {
+      const int64_t b = row_jobs[rank] / tiles_y;
+      for (int tile = static_cast<int>(row_jobs[rank] % tiles_y) * tiles_x,
+               tile_end = tile + tiles_x;
+           tile < tile_end; ++tile) {
+        const int64_t job = b * num_tiles + tile;
+        const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
+        for (int p = 0; p < kTilePixels; ++p) {
+          const int x = x0 + p % kTile, y = y0 + p / kTile;
+          trans[p] = 1;
+          active[p] = (x < width && y < height) ? T(1) : T(0);
+          last[p] = -1;
         }
-        const T* pr = params + kParams * int64_t(list[k]);
-        const T mx = pr[0] - T(x0), my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
-        const int r0 = rows[k] & 7, r1 = rows[k] >> 3;
-        const I k_lanes = I{} + k;
-        I any = I{};
-        const V dx = mx - px;
-        const V sigma_x = T(0.5) * ca * dx * dx;
-        for (int r = r0; r <= r1; ++r) {
-          const int o = r * kTile;
-          const T dy = my - (T(y0 + r) + T(0.5));
-          V sigma;
-          RowSigma(dx, sigma_x, dy, cb, cc, &sigma);
-          V alpha = -sigma;
-          Simd<T>::Exp(alpha);
-          alpha *= op;
-          alpha = alpha > max_alpha ? max_alpha : alpha;
-          V act = Load<V>(active + o), tr = Load<V>(trans + o);
-          const I valid = (act != zero) & (sigma >= zero) & (alpha >= min_alpha);
-          const V next = tr * (one - alpha);
-          const I stop = valid & (next <= min_trans);
-          const I contributes = valid & ~stop;
-          act = stop ? zero : act;
-          Store(weight + o, contributes ? alpha * tr : zero);
-          Store(trans + o, contributes ? next : tr);
-          Store(active + o, act);
-          Store(last + o, contributes ? k_lanes : Load<I>(last + o));
-          any |= contributes;
-        }
-        if (AnyLane(any)) {
-          const T* fe = feats + channels_ext * int64_t(list[k]);
-          for (int c = 0; c < channels_ext; ++c) {
-            const T f = fe[c];
-            T* ac = acc + size_t(c) * kTilePixels;
-            for (int r = r0; r <= r1; ++r) {
-              const int o = r * kTile;
-              Store(ac + o, Load<V>(ac + o) + Load<V>(weight + o) * f);
+        std::fill(acc, acc + size_t(channels_ext) * kTilePixels, T(0));
+        const int64_t begin = tile_offsets[job], end = tile_offsets[job + 1];
+        const int32_t* list = tile_lists + begin;
+        const uint8_t* rows = tile_rows + begin;
+        const int32_t length = static_cast<int32_t>(end - begin);
+        for (int32_t k = 0; k < length; ++k) {
+          // The lists skip through the depth-sorted arrays: fetch a few Gaussians ahead.
+          if (k + kPrefetch < length) {
+            __builtin_prefetch(params + kParams * int64_t(list[k + kPrefetch]));
+            __builtin_prefetch(feats + channels_ext * int64_t(list[k + kPrefetch]));
+          }
+          const T* pr = params + kParams * int64_t(list[k]);
+          const T mx = pr[0] - T(x0), my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
+          const int r0 = rows[k] & 7, r1 = rows[k] >> 3;
+          const I k_lanes = I{} + k;
+          I any = I{};
+          const V dx = mx - px;
+          const V sigma_x = T(0.5) * ca * dx * dx;
+          for (int r = r0; r <= r1; ++r) {
+            const int o = r * kTile;
+            const T dy = my - (T(y0 + r) + T(0.5));
+            V sigma;
+            RowSigma(dx, sigma_x, dy, cb, cc, &sigma);
+            V alpha = -sigma;
+            Simd<T>::Exp(alpha);
+            alpha *= op;
+            alpha = alpha > max_alpha ? max_alpha : alpha;
+            V act = Load<V>(active + o), tr = Load<V>(trans + o);
+            const I valid = (act != zero) & (sigma >= zero) & (alpha >= min_alpha);
+            const V next = tr * (one - alpha);
+            const I stop = valid & (next <= min_trans);
+            const I contributes = valid & ~stop;
+            act = stop ? zero : act;
+            Store(weight + o, contributes ? alpha * tr : zero);
+            Store(trans + o, contributes ? next : tr);
+            Store(active + o, act);
+            Store(last + o, contributes ? k_lanes : Load<I>(last + o));
+            any |= contributes;
+          }
+          if (AnyLane(any)) {
+            const T* fe = feats + channels_ext * int64_t(list[k]);
+            for (int c = 0; c < channels_ext; ++c) {
+              const T f = fe[c];
+              T* ac = acc + size_t(c) * kTilePixels;
+              for (int r = r0; r <= r1; ++r) {
+                const int o = r * kTile;
+                Store(ac + o, Load<V>(ac + o) + Load<V>(weight + o) * f);
+              }
             }
           }
+          if ((k & 15) == 15) {
+            V still = zero;
+            for (int o = 0; o < kTilePixels; o += kTile) still += Load<V>(active + o);
+            if (SumLanes(still) == T(0)) break;
+          }
         }
-        if ((k & 15) == 15) {
-          V still = zero;
-          for (int o = 0; o < kTilePixels; o += kTile) still += Load<V>(active + o);
-          if (SumLanes(still) == T(0)) break;
+        const T* bg = background + b * channels;
+        for (int p = 0; p < kTilePixels; ++p) {
+          const int x = x0 + p % kTile, y = y0 + p / kTile;
+          if (x >= width || y >= height) continue;
+          const int64_t pixel = (b * height + y) * width + x;
+          for (int c = 0; c < channels; ++c) {
+            out_features[pixel * channels + c] =
+                acc[size_t(c) * kTilePixels + p] + trans[p] * bg[c];
+          }
+          out_depth[pixel] = acc[size_t(channels) * kTilePixels + p];
+          out_alpha[pixel] = T(1) - trans[p];
+          out_transmittance[pixel] = trans[p];
+          out_last[pixel] = static_cast<int32_t>(last[p]);
         }
-      }
-      const T* bg = background + b * channels;
-      for (int p = 0; p < kTilePixels; ++p) {
-        const int x = x0 + p % kTile, y = y0 + p / kTile;
-        if (x >= width || y >= height) continue;
-        const int64_t pixel = (b * height + y) * width + x;
-        for (int c = 0; c < channels; ++c) {
-          out_features[pixel * channels + c] = acc[size_t(c) * kTilePixels + p] + trans[p] * bg[c];
-        }
-        out_depth[pixel] = acc[size_t(channels) * kTilePixels + p];
-        out_alpha[pixel] = T(1) - trans[p];
-        out_transmittance[pixel] = trans[p];
-        out_last[pixel] = static_cast<int32_t>(last[p]);
       }
     }
   }
+  timer.Mark("composite");
   result.state = std::move(state);
   return result;
 }
@@ -519,6 +639,7 @@ template <typename T>
 Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const ForwardState& state,
                        const torch::Tensor& grad_features_in, const torch::Tensor& grad_alpha_in,
                        const torch::Tensor& grad_depth_in) {
+  PhaseTimer timer("bwd");
   const int64_t batch = in.means.size(0), count = in.means.size(1);
   const int channels = static_cast<int>(in.features.size(2));
   const int channels_ext = channels + 1;
@@ -694,6 +815,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
     }
   }
 
+  timer.Mark("raster");
   Gradients out;
   out.means = torch::zeros_like(in.means);  // culled Gaussians get zero gradients
   out.quats = torch::zeros_like(in.quats);
@@ -724,6 +846,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
   // Reduce the thread buffers and carry the screen-space gradients back through the projection,
   // walking the Gaussians in input order (the slots are in depth order): only the thread buffers
   // are then read out of order. Buffers of threads that did not run stay empty.
+  timer.Mark("reduce_bg_alloc");
   std::vector<const T*> buffers;
   for (const std::vector<T>& g : thread_grads) {
     if (!g.empty()) buffers.push_back(g.data());
@@ -755,6 +878,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
                               g_scales + 3 * src);
     }
   }
+  timer.Mark("reduce_project");
   return out;
 }
 

@@ -460,16 +460,22 @@ TEST(SplatRender, ThreadCountDoesNotChangeTheResult) {
   at::set_num_threads(1);
   const RenderOutput one = Render(scene);
   const auto g_one = FastGradients(scene, loss);
-  at::set_num_threads(2);
-  const RenderOutput two = Render(scene);
-  const auto g_two = FastGradients(scene, loss);
-  at::set_num_threads(saved);
-  // The forward pass is deterministic per tile; the backward sums thread buffers in another order.
-  EXPECT_EQ(MaxAbs(one.features - two.features), 0.0);
-  EXPECT_EQ(MaxAbs(one.alpha - two.alpha), 0.0);
-  for (size_t k = 0; k < g_one.size(); ++k) {
-    EXPECT_LT(MaxAbs(g_one[k] - g_two[k]), 1e-4 * (1 + MaxAbs(g_one[k])));
+  // Three threads too: the tile lists are then put together from three per-thread parts.
+  for (const int threads : {2, 3}) {
+    at::set_num_threads(threads);
+    const RenderOutput many = Render(scene);
+    const auto g_many = FastGradients(scene, loss);
+    // The forward pass is deterministic per tile; the backward sums thread buffers in another
+    // order.
+    EXPECT_EQ(MaxAbs(one.features - many.features), 0.0) << threads << " threads";
+    EXPECT_EQ(MaxAbs(one.alpha - many.alpha), 0.0) << threads << " threads";
+    EXPECT_EQ(MaxAbs(one.depth - many.depth), 0.0) << threads << " threads";
+    for (size_t k = 0; k < g_one.size(); ++k) {
+      EXPECT_LT(MaxAbs(g_one[k] - g_many[k]), 1e-4 * (1 + MaxAbs(g_one[k])))
+          << kNames[kDifferentiable[k]] << ", " << threads << " threads";
+    }
   }
+  at::set_num_threads(saved);
 }
 
 TEST(SplatRender, RejectsBadInputsWithClearErrors) {
