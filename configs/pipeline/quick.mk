@@ -1,14 +1,15 @@
 # Pipeline sizes of the `quick` profile: the whole pipeline in under 20 minutes on 2 cores.
-# Many subjects with few views each: the student must learn what the latent decides (hair colour,
-# length, skin), which 256 subjects of 8 views taught it no better than the per-camera mean image.
+# Many subjects, one view each: the student must learn what the latent decides (hair colour and
+# length, skin). Held-out PSNR after the quick training (baseline: per-camera mean image, 13.81 dB):
+# 2048 subjects x 1 view 14.81 dB, 1024 x 2 14.33 dB (the same 2048 images in all).
 TEMPLATE_TEXTURE_RES := 256
 CAPTURE_SUBJECTS := 8
 CAPTURE_CAMERAS := 16
 CAPTURE_RES := 128
 FIT_ITERATIONS := 200
 PCA_COMPONENTS := 32
-TEACHER_SUBJECTS := 1024
-TEACHER_VIEWS := 2
+TEACHER_SUBJECTS := 2048
+TEACHER_VIEWS := 1
 TEACHER_RES := 64
 TEACHER_SHARDS := 2
 TRAIN_PROFILE := quick
