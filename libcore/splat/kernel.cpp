@@ -300,6 +300,25 @@ void SortByDepth(std::vector<double>& keys, std::vector<int32_t>& ids) {
   ids.swap(sorted);
 }
 
+// The tasks of the pixel loops: one row of tiles of one image each (b * tiles_y + tile row), so
+// that threads write disjoint stretches of the outputs (a tile row of 8 pixels is only part of a
+// cache line) and share fewer Gaussians. Those with the most pairs first, so that the dynamic
+// schedule balances the threads.
+std::vector<int64_t> RowJobsByWork(const int64_t* tile_offsets, int64_t batch, int tiles_x,
+                                   int tiles_y) {
+  const int64_t count = batch * tiles_y;
+  std::vector<int64_t> jobs(count), work(count);
+  for (int64_t j = 0; j < count; ++j) {
+    const int64_t first_tile = j * tiles_x;  // an image's tiles are stored row after row
+    jobs[j] = j;
+    // Pairs, plus a share for the fixed cost of each tile.
+    work[j] = tile_offsets[first_tile + tiles_x] - tile_offsets[first_tile] + 8 * tiles_x;
+  }
+  std::stable_sort(jobs.begin(), jobs.end(),
+                   [&](int64_t a, int64_t b) { return work[a] > work[b]; });
+  return jobs;
+}
+
 template <typename T>
 ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   PhaseTimer timer("fwd");
@@ -500,9 +519,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   }
 
   timer.Mark("fill");
-  // 5. Composite front to back, one row of tiles of one image per task, so that threads write
-  // disjoint stretches of the outputs (a tile row of 8 pixels is only part of a cache line) and
-  // share fewer Gaussians. Rows with the most pairs first, so the dynamic schedule balances.
+  // 5. Composite front to back, one row of tiles of one image per task (RowJobsByWork).
   ForwardResult result;
   result.features = torch::empty({batch, height, width, channels}, scalar_options);
   result.alpha = torch::empty({batch, height, width}, scalar_options);
@@ -515,16 +532,8 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   T* out_transmittance = state.final_transmittance.data_ptr<T>();
   int32_t* out_last = state.last_contributor.data_ptr<int32_t>();
 
-  const int64_t num_row_jobs = batch * tiles_y;
-  std::vector<int64_t> row_jobs(num_row_jobs), row_work(num_row_jobs);
-  for (int64_t j = 0; j < num_row_jobs; ++j) {
-    const int64_t first_tile = j * tiles_x;  // images are stored row after row of tiles
-    row_jobs[j] = j;
-    // Pairs, plus a per-tile share for the fixed cost of a tile.
-    row_work[j] = tile_offsets[first_tile + tiles_x] - tile_offsets[first_tile] + 8 * tiles_x;
-  }
-  std::stable_sort(row_jobs.begin(), row_jobs.end(),
-                   [&](int64_t i, int64_t j) { return row_work[i] > row_work[j]; });
+  const std::vector<int64_t> row_jobs = RowJobsByWork(tile_offsets, batch, tiles_x, tiles_y);
+  const int64_t num_row_jobs = static_cast<int64_t>(row_jobs.size());
 
   timer.Mark("out_alloc");
   using V = typename Simd<T>::V;
@@ -680,6 +689,8 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
   std::vector<std::vector<T>> thread_grads(threads);
   std::vector<std::vector<T>> thread_bg(threads);
 
+  const std::vector<int64_t> row_jobs = RowJobsByWork(tile_offsets, batch, tiles_x, tiles_y);
+  const int64_t num_row_jobs = static_cast<int64_t>(row_jobs.size());
   using V = typename Simd<T>::V;
   using I = typename Simd<T>::I;
   using Int = typename Simd<T>::Int;
@@ -704,112 +715,116 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
     const V min_alpha = zero + T(kSplatMinAlpha);
 
 #pragma omp for schedule(dynamic)
-    for (int64_t job = 0; job < batch * num_tiles; ++job) {
-      const int64_t b = job / num_tiles;
-      const int tile = static_cast<int>(job % num_tiles);
-      const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
-      const T* bg = background + b * channels;
-      T* g_bg_image = g_bg.data() + b * channels;
-      int32_t max_last = -1;
-      for (int r = 0; r < kTile; ++r) row_last[r] = -1;
-      for (int p = 0; p < kTilePixels; ++p) {
-        const int x = x0 + p % kTile, y = y0 + p / kTile;
-        int32_t pixel_last = -1;
-        if (x < width && y < height) {
-          const int64_t pixel = (b * height + y) * width + x;
-          const T t_final = final_trans[pixel];
-          T bg_dot = 0;
-          for (int c = 0; c < channels; ++c) {
-            const T g = g_features[pixel * channels + c];
-            g_pix[size_t(c) * kTilePixels + p] = g;
-            bg_dot += g * bg[c];
-            g_bg_image[c] += t_final * g;
+    for (int64_t rank = 0; rank < num_row_jobs; ++rank) {
+      const int64_t b = row_jobs[rank] / tiles_y;
+      for (int tile = static_cast<int>(row_jobs[rank] % tiles_y) * tiles_x,
+               tile_end = tile + tiles_x;
+           tile < tile_end; ++tile) {
+        const int64_t job = b * num_tiles + tile;
+        const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
+        const T* bg = background + b * channels;
+        T* g_bg_image = g_bg.data() + b * channels;
+        int32_t max_last = -1;
+        for (int r = 0; r < kTile; ++r) row_last[r] = -1;
+        for (int p = 0; p < kTilePixels; ++p) {
+          const int x = x0 + p % kTile, y = y0 + p / kTile;
+          int32_t pixel_last = -1;
+          if (x < width && y < height) {
+            const int64_t pixel = (b * height + y) * width + x;
+            const T t_final = final_trans[pixel];
+            T bg_dot = 0;
+            for (int c = 0; c < channels; ++c) {
+              const T g = g_features[pixel * channels + c];
+              g_pix[size_t(c) * kTilePixels + p] = g;
+              bg_dot += g * bg[c];
+              g_bg_image[c] += t_final * g;
+            }
+            g_pix[size_t(channels) * kTilePixels + p] = g_depth[pixel];
+            final_t[p] = trans[p] = t_final;
+            g_a[p] = g_alpha[pixel];
+            behind[p] = t_final * bg_dot;
+            pixel_last = last_contributor[pixel];
+          } else {
+            for (int c = 0; c < channels_ext; ++c) g_pix[size_t(c) * kTilePixels + p] = 0;
+            final_t[p] = trans[p] = 1;
+            g_a[p] = behind[p] = 0;
           }
-          g_pix[size_t(channels) * kTilePixels + p] = g_depth[pixel];
-          final_t[p] = trans[p] = t_final;
-          g_a[p] = g_alpha[pixel];
-          behind[p] = t_final * bg_dot;
-          pixel_last = last_contributor[pixel];
-        } else {
-          for (int c = 0; c < channels_ext; ++c) g_pix[size_t(c) * kTilePixels + p] = 0;
-          final_t[p] = trans[p] = 1;
-          g_a[p] = behind[p] = 0;
+          last[p] = pixel_last;
+          max_last = Max(max_last, pixel_last);
+          row_last[p / kTile] = Max(row_last[p / kTile], pixel_last);
         }
-        last[p] = pixel_last;
-        max_last = Max(max_last, pixel_last);
-        row_last[p / kTile] = Max(row_last[p / kTile], pixel_last);
-      }
-      const int32_t* list = tile_lists + tile_offsets[job];
-      const uint8_t* rows = tile_rows + tile_offsets[job];
-      for (int32_t k = max_last; k >= 0; --k) {
-        if (k >= kPrefetch) {
-          __builtin_prefetch(params + kParams * int64_t(list[k - kPrefetch]));
-          __builtin_prefetch(feats + channels_ext * int64_t(list[k - kPrefetch]));
-          __builtin_prefetch(grads.data() + stride * int64_t(list[k - kPrefetch]), 1);
-        }
-        const int64_t id = list[k];
-        const T* pr = params + kParams * id;
-        // Rows the extent reaches, less those whose pixels all stopped before this Gaussian.
-        int r0 = rows[k] & 7, r1 = rows[k] >> 3;
-        while (r0 <= r1 && row_last[r0] < k) ++r0;
-        while (r1 >= r0 && row_last[r1] < k) --r1;
-        if (r0 > r1) continue;
-        const T mx = pr[0] - T(x0), my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
-        const T* fe = feats + channels_ext * id;
-        const I k_lanes = I{} + k;
-        const V dx = mx - px;
-        const V sigma_x = T(0.5) * ca * dx * dx;
-        // Lane sums of the gradients of x, y, a, b, c, opacity and of the first two feature
-        // channels (there are always two: a feature and the depth), the layout of gr[0..7].
-        V sums[8] = {zero, zero, zero, zero, zero, zero, zero, zero};
-        I any = I{};
-        for (int r = r0; r <= r1; ++r) {
-          const int o = r * kTile;
-          const T dy = my - (T(y0 + r) + T(0.5));
-          const V g0 = Load<V>(g_pix + o), g1 = Load<V>(g_pix + kTilePixels + o);
-          V f_dot_g = fe[0] * g0 + fe[1] * g1;  // sum_c feature_c * dL/dC_c
-          for (int c = 2; c < channels_ext; ++c) {
-            f_dot_g += fe[c] * Load<V>(g_pix + size_t(c) * kTilePixels + o);
+        const int32_t* list = tile_lists + tile_offsets[job];
+        const uint8_t* rows = tile_rows + tile_offsets[job];
+        for (int32_t k = max_last; k >= 0; --k) {
+          if (k >= kPrefetch) {
+            __builtin_prefetch(params + kParams * int64_t(list[k - kPrefetch]));
+            __builtin_prefetch(feats + channels_ext * int64_t(list[k - kPrefetch]));
+            __builtin_prefetch(grads.data() + stride * int64_t(list[k - kPrefetch]), 1);
           }
-          V sigma;
-          RowSigma(dx, sigma_x, dy, cb, cc, &sigma);
-          V e = -sigma;
-          Simd<T>::Exp(e);
-          const V raw = op * e;
-          const V alpha = raw > max_alpha ? max_alpha : raw;
-          const I valid = (k_lanes <= Load<I>(last + o)) & (sigma >= zero) & (alpha >= min_alpha);
-          const V inv = one / (one - alpha);
-          const V tr = Load<V>(trans + o), bh = Load<V>(behind + o);
-          const V before = tr * inv;  // transmittance in front of this Gaussian
-          const V g_alpha_p =
-              before * f_dot_g - bh * inv + Load<V>(g_a + o) * Load<V>(final_t + o) * inv;
-          const I unclamped = valid & (raw <= max_alpha);
-          const V g_sigma = unclamped ? -g_alpha_p * alpha : zero;
-          sums[0] += g_sigma * (ca * dx + cb * dy);
-          sums[1] += g_sigma * (cb * dx + cc * dy);
-          sums[2] += T(0.5) * g_sigma * dx * dx;
-          sums[3] += g_sigma * dx * dy;
-          sums[4] += T(0.5) * g_sigma * dy * dy;
-          sums[5] += unclamped ? g_alpha_p * e : zero;
-          const V w = valid ? alpha * before : zero;
-          sums[6] += w * g0;
-          sums[7] += w * g1;
-          Store(weight + o, w);
-          Store(behind + o, bh + w * f_dot_g);
-          Store(trans + o, valid ? before : tr);
-          any |= valid;
-        }
-        if (!AnyLane(any)) continue;
-        T* gr = grads.data() + stride * id;
-        static_assert(kGradParams == 6, "gr[0..7]: six screen-space gradients, two channels");
-        AddLaneSums(sums, gr);
-        for (int c = 2; c < channels_ext; ++c) {
-          const T* gc = g_pix + size_t(c) * kTilePixels;
-          V sum = zero;
+          const int64_t id = list[k];
+          const T* pr = params + kParams * id;
+          // Rows the extent reaches, less those whose pixels all stopped before this Gaussian.
+          int r0 = rows[k] & 7, r1 = rows[k] >> 3;
+          while (r0 <= r1 && row_last[r0] < k) ++r0;
+          while (r1 >= r0 && row_last[r1] < k) --r1;
+          if (r0 > r1) continue;
+          const T mx = pr[0] - T(x0), my = pr[1], ca = pr[2], cb = pr[3], cc = pr[4], op = pr[5];
+          const T* fe = feats + channels_ext * id;
+          const I k_lanes = I{} + k;
+          const V dx = mx - px;
+          const V sigma_x = T(0.5) * ca * dx * dx;
+          // Lane sums of the gradients of x, y, a, b, c, opacity and of the first two feature
+          // channels (there are always two: a feature and the depth), the layout of gr[0..7].
+          V sums[8] = {zero, zero, zero, zero, zero, zero, zero, zero};
+          I any = I{};
           for (int r = r0; r <= r1; ++r) {
-            sum += Load<V>(weight + r * kTile) * Load<V>(gc + r * kTile);
+            const int o = r * kTile;
+            const T dy = my - (T(y0 + r) + T(0.5));
+            const V g0 = Load<V>(g_pix + o), g1 = Load<V>(g_pix + kTilePixels + o);
+            V f_dot_g = fe[0] * g0 + fe[1] * g1;  // sum_c feature_c * dL/dC_c
+            for (int c = 2; c < channels_ext; ++c) {
+              f_dot_g += fe[c] * Load<V>(g_pix + size_t(c) * kTilePixels + o);
+            }
+            V sigma;
+            RowSigma(dx, sigma_x, dy, cb, cc, &sigma);
+            V e = -sigma;
+            Simd<T>::Exp(e);
+            const V raw = op * e;
+            const V alpha = raw > max_alpha ? max_alpha : raw;
+            const I valid = (k_lanes <= Load<I>(last + o)) & (sigma >= zero) & (alpha >= min_alpha);
+            const V inv = one / (one - alpha);
+            const V tr = Load<V>(trans + o), bh = Load<V>(behind + o);
+            const V before = tr * inv;  // transmittance in front of this Gaussian
+            const V g_alpha_p =
+                before * f_dot_g - bh * inv + Load<V>(g_a + o) * Load<V>(final_t + o) * inv;
+            const I unclamped = valid & (raw <= max_alpha);
+            const V g_sigma = unclamped ? -g_alpha_p * alpha : zero;
+            sums[0] += g_sigma * (ca * dx + cb * dy);
+            sums[1] += g_sigma * (cb * dx + cc * dy);
+            sums[2] += T(0.5) * g_sigma * dx * dx;
+            sums[3] += g_sigma * dx * dy;
+            sums[4] += T(0.5) * g_sigma * dy * dy;
+            sums[5] += unclamped ? g_alpha_p * e : zero;
+            const V w = valid ? alpha * before : zero;
+            sums[6] += w * g0;
+            sums[7] += w * g1;
+            Store(weight + o, w);
+            Store(behind + o, bh + w * f_dot_g);
+            Store(trans + o, valid ? before : tr);
+            any |= valid;
           }
-          gr[kGradParams + c] += SumLanes(sum);
+          if (!AnyLane(any)) continue;
+          T* gr = grads.data() + stride * id;
+          static_assert(kGradParams == 6, "gr[0..7]: six screen-space gradients, two channels");
+          AddLaneSums(sums, gr);
+          for (int c = 2; c < channels_ext; ++c) {
+            const T* gc = g_pix + size_t(c) * kTilePixels;
+            V sum = zero;
+            for (int r = r0; r <= r1; ++r) {
+              sum += Load<V>(weight + r * kTile) * Load<V>(gc + r * kTile);
+            }
+            gr[kGradParams + c] += SumLanes(sum);
+          }
         }
       }
     }
@@ -852,16 +867,25 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
     if (!g.empty()) buffers.push_back(g.data());
   }
   const int64_t total = batch * count;
-  std::vector<int32_t> slot_of(size_t(total), -1);  // compact slot of each Gaussian, -1: culled
+  const int64_t* image_offsets = state.image_offsets.data_ptr<int64_t>();
+  // Compact slot of each Gaussian, -1: culled. Each thread fills the part for its own range of
+  // Gaussians, scanning the slots of the images there (scattering all slots from all threads
+  // made them write into the same cache lines).
+  const std::unique_ptr<int32_t[]> slot_of(new int32_t[total]);
 #pragma omp parallel num_threads(threads)
   {
-#pragma omp for schedule(static)
-    for (int64_t slot = 0; slot < num_visible; ++slot) {
-      slot_of[compact_ids[slot]] = static_cast<int32_t>(slot);
+    const int t = omp_get_thread_num(), nt = omp_get_num_threads();
+    const int64_t src_begin = total * t / nt, src_end = total * (t + 1) / nt;
+    std::fill(slot_of.get() + src_begin, slot_of.get() + src_end, -1);
+    if (src_begin < src_end) {
+      const int64_t slot_end = image_offsets[(src_end - 1) / count + 1];
+      for (int64_t slot = image_offsets[src_begin / count]; slot < slot_end; ++slot) {
+        const int64_t src = compact_ids[slot];
+        if (src >= src_begin && src < src_end) slot_of[src] = static_cast<int32_t>(slot);
+      }
     }
     std::vector<T> gs(stride);
-#pragma omp for schedule(static)
-    for (int64_t src = 0; src < total; ++src) {
+    for (int64_t src = src_begin; src < src_end; ++src) {
       const int64_t slot = slot_of[src];
       if (slot < 0) continue;
       for (int64_t j = 0; j < stride; ++j) {
