@@ -397,9 +397,10 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   const int64_t total_tiles = batch * num_tiles;
   state.tile_offsets = torch::empty({total_tiles + 1}, torch::kInt64);
   int64_t* tile_offsets = state.tile_offsets.data_ptr<int64_t>();
-  std::vector<std::vector<int32_t>> thread_tiles(threads);   // b * num_tiles + tile, in slot order
-  std::vector<std::vector<uint8_t>> thread_rows(threads);    // the rows reached there
-  std::vector<std::vector<int64_t>> thread_cursor(threads);  // per tile: count, then own offset
+  // Per thread, filled from the thread's local vectors once they are complete (the vector headers
+  // of neighbouring threads share a cache line: growing them in place, push_back by push_back,
+  // had the threads fight over it).
+  std::vector<std::vector<int64_t>> thread_cursor(threads);  // per tile: count, or own offset
   std::vector<std::vector<int32_t>> thread_lists(threads);   // the thread's pairs by tile
   std::vector<std::vector<uint8_t>> thread_list_rows(threads);
   const std::unique_ptr<int32_t[]> slot_tile_count(new int32_t[num_visible]);
@@ -409,10 +410,9 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   {
     const int t = omp_get_thread_num(), nt = omp_get_num_threads();
     const int64_t slot_begin = num_visible * t / nt, slot_end = num_visible * (t + 1) / nt;
-    std::vector<int32_t>& tiles = thread_tiles[t];
-    std::vector<uint8_t>& tile_rows_of_thread = thread_rows[t];
-    std::vector<int64_t>& cursor = thread_cursor[t];
-    cursor.assign(size_t(total_tiles), 0);
+    std::vector<int32_t> tiles;                           // b * num_tiles + tile, in slot order
+    std::vector<uint8_t> tile_rows_of_thread;             // the rows reached there
+    std::vector<int64_t> cursor(size_t(total_tiles), 0);  // per tile: count, then cursor
     int64_t b =
         std::upper_bound(image_offsets, image_offsets + batch + 1, slot_begin) - image_offsets - 1;
     for (int64_t slot = slot_begin; slot < slot_end; ++slot) {
@@ -467,10 +467,14 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
         offset += here;
       }
       std::vector<int64_t> own(cursor);
-      thread_lists[t].resize(tiles.size());
-      thread_list_rows[t].resize(tiles.size());
-      scatter(thread_lists[t].data(), thread_list_rows[t].data());
-      cursor.swap(own);
+      std::vector<int32_t> lists(tiles.size());
+      std::vector<uint8_t> list_rows(tiles.size());
+      scatter(lists.data(), list_rows.data());
+      thread_cursor[t] = std::move(own);
+      thread_lists[t] = std::move(lists);
+      thread_list_rows[t] = std::move(list_rows);
+    } else {
+      thread_cursor[t] = std::move(cursor);
     }
 #pragma omp barrier
 #pragma omp single
@@ -495,6 +499,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       timer.Mark("prefix");
     }
     if (nt == 1) {
+      cursor = std::move(thread_cursor[0]);  // now the tiles' offsets
       scatter(tile_lists, tile_rows);
     } else {
       // Whole tiles, a contiguous range with about an equal share of the pairs per thread.
