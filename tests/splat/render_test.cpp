@@ -11,6 +11,7 @@
 #include <random>
 
 #include "base/error.h"
+#include "splat/kernel.h"
 #include "splat/reference_renderer.h"
 
 namespace gh {
@@ -474,6 +475,35 @@ TEST(SplatRender, ThreadCountDoesNotChangeTheResult) {
       EXPECT_LT(MaxAbs(g_one[k] - g_many[k]), 1e-4 * (1 + MaxAbs(g_one[k])))
           << kNames[kDifferentiable[k]] << ", " << threads << " threads";
     }
+  }
+  at::set_num_threads(saved);
+}
+
+TEST(SplatRender, TileListsDoNotDependOnTheThreadCount) {
+  // Each thread bins a share of the Gaussians; the lists are put together per tile from all the
+  // shares and must come out the same, in depth order, whatever the number of threads.
+  const Scene scene = RandomScene(43, 3, 500, 2, 61, 47).To(torch::kFloat32);
+  splat::Inputs in;
+  in.means = scene.means;
+  in.quats = scene.quats;
+  in.scales = scene.scales;
+  in.opacities = scene.opacities;
+  in.features = scene.features;
+  in.world_from_cam = scene.world_from_cam;
+  in.k_norm = scene.k_norm;
+  in.background = scene.background;
+  const int saved = at::get_num_threads();
+  at::set_num_threads(1);
+  const splat::ForwardState one = splat::Forward(in, scene.settings).state;
+  ASSERT_GT(one.tile_lists.size(0), 1000);
+  for (const int threads : {2, 3, 5}) {
+    at::set_num_threads(threads);
+    const splat::ForwardState many = splat::Forward(in, scene.settings).state;
+    EXPECT_TRUE(torch::equal(one.compact_ids, many.compact_ids)) << threads << " threads";
+    EXPECT_TRUE(torch::equal(one.tile_offsets, many.tile_offsets)) << threads << " threads";
+    EXPECT_TRUE(torch::equal(one.tile_lists, many.tile_lists)) << threads << " threads";
+    EXPECT_TRUE(torch::equal(one.tile_rows, many.tile_rows)) << threads << " threads";
+    EXPECT_TRUE(torch::equal(one.last_contributor, many.last_contributor)) << threads << " threads";
   }
   at::set_num_threads(saved);
 }
