@@ -891,6 +891,16 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
     }
     std::vector<T> gs(stride);
     for (int64_t src = src_begin; src < src_end; ++src) {
+      // The slots are in depth order, so the buffers are read at random (and half of each was
+      // written on another core): fetch ahead.
+      constexpr int64_t kAhead = 8;
+      if (src + kAhead < src_end && slot_of[src + kAhead] >= 0) {
+        for (const T* g : buffers) {
+          const T* row = g + slot_of[src + kAhead] * stride;
+          __builtin_prefetch(row);
+          __builtin_prefetch(row + stride - 1);
+        }
+      }
       const int64_t slot = slot_of[src];
       if (slot < 0) continue;
       for (int64_t j = 0; j < stride; ++j) {
