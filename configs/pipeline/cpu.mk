@@ -1,18 +1,20 @@
 # Pipeline sizes of the `cpu` profile: the best this 2-core machine reaches in a few hours.
+# Fits at the settings of the hair-geometry quality bar (300 iterations, 128 px: IoU 0.97-0.98);
+# one view per teacher subject, as the quick profile measured better than several.
 TEMPLATE_TEXTURE_RES := 256
-CAPTURE_SUBJECTS := 64
+CAPTURE_SUBJECTS := 32
 CAPTURE_CAMERAS := 24
-CAPTURE_RES := 192
-FIT_ITERATIONS := 500
+CAPTURE_RES := 128
+FIT_ITERATIONS := 300
 PCA_COMPONENTS := 32
-TEACHER_SUBJECTS := 2000
-TEACHER_VIEWS := 8
+TEACHER_SUBJECTS := 8192
+TEACHER_VIEWS := 1
 TEACHER_RES := 128
 TEACHER_SHARDS := 8
 TRAIN_PROFILE := cpu
 CAPTURE_SEED := 1000
 TEACHER_SEED := 0
-FIT_RENDER_SIZE := 192
+FIT_RENDER_SIZE := 128
 RENDER_SEEDS := 0-7
 RENDER_RES := 256
 TURNTABLE_FRAMES := 72
