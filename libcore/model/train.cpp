@@ -553,10 +553,12 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   if (!main_rank) SetQuiet(true);
   LogHeading("train");
   if (o.device == "cuda") {
-    throw OptionError("device", torch::cuda::is_available()
-                                    ? "cuda: the Gaussian splatting and mesh label kernels of this "
-                                      "build run on the CPU only; use --device cpu"
-                                    : "cuda requested but no CUDA device is available");
+    throw OptionError(
+        "device", torch::cuda::is_available()
+                      ? "cuda: the Gaussian splatting and mesh label kernels of this "
+                        "build run on the CPU only; use --device cpu"
+                      : "cuda requested but this LibTorch sees no CUDA device; use --device cpu "
+                        "(the paper profile defaults to cuda)");
   }
   const torch::Device device(torch::kCPU);
   torch::set_num_threads(o.threads);
