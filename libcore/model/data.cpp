@@ -87,7 +87,7 @@ void LoadEntry(const Dataset& dataset, int index, int resolution, torch::Tensor*
 
 BatchLoader::BatchLoader(const Dataset& dataset, int resolution, int batch, uint64_t seed,
                          long first_step, int threads, int prefetch, int slice_begin,
-                         int slice_count)
+                         int slice_count, size_t cache_bytes)
     : dataset_(dataset),
       resolution_(resolution),
       batch_(batch),
@@ -96,7 +96,8 @@ BatchLoader::BatchLoader(const Dataset& dataset, int resolution, int batch, uint
       slice_count_(slice_count > 0 ? slice_count : batch - slice_begin),
       seed_(seed),
       next_to_make_(first_step),
-      next_to_take_(first_step) {
+      next_to_take_(first_step),
+      cache_limit_(cache_bytes) {
   const size_t n = dataset.entries.size();
   cache_rgb_.resize(n);
   cache_mask_.resize(n);
@@ -126,18 +127,29 @@ TrainBatch BatchLoader::Assemble(long step) {
       std::lock_guard<std::mutex> lock(mutex_);
       have = cached_[e] != 0;
     }
-    if (!have) {
+    if (have) {
+      rgb.push_back(cache_rgb_[e]);
+      mask.push_back(cache_mask_[e]);
+      seg.push_back(cache_seg_[e].to(torch::kLong));
+    } else {
       torch::Tensor r, m, s;
       LoadEntry(dataset_, e, resolution_, &r, &m, &s);
+      rgb.push_back(r);
+      mask.push_back(m);
+      seg.push_back(s);
+      // Labels are 0..2: a byte each in the cache, int64 only in the batch.
+      torch::Tensor s8 = s.to(torch::kUInt8);
+      const size_t bytes = r.nbytes() + m.nbytes() + s8.nbytes();
       std::lock_guard<std::mutex> lock(mutex_);
-      cache_rgb_[e] = r;
-      cache_mask_[e] = m;
-      cache_seg_[e] = s;
-      cached_[e] = 1;
+      if (cached_[e] == 0 && cache_used_ + bytes <= cache_limit_) {
+        cache_rgb_[e] = r;
+        cache_mask_[e] = m;
+        cache_seg_[e] = s8;
+        cached_[e] = 1;
+        cache_used_ += bytes;
+        ++cache_count_;
+      }
     }
-    rgb.push_back(cache_rgb_[e]);
-    mask.push_back(cache_mask_[e]);
-    seg.push_back(cache_seg_[e]);
     const DatasetEntry& entry = dataset_.entries[e];
     const float* row = dataset_.latents.data() + static_cast<size_t>(entry.latent_row) * 512;
     z.push_back(torch::from_blob(const_cast<float*>(row), {512}, torch::kFloat).clone());
@@ -179,6 +191,16 @@ void BatchLoader::Work() {
     }
     cv_.notify_all();
   }
+}
+
+size_t BatchLoader::CachedBytes() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return cache_used_;
+}
+
+int BatchLoader::CachedEntries() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return cache_count_;
 }
 
 TrainBatch BatchLoader::Next() {

@@ -36,15 +36,20 @@ std::vector<int> BatchEntries(uint64_t seed, long step, int batch, int num_entri
 class BatchLoader {
  public:
   // Batches for steps first_step, first_step + 1, ... decoded by `threads` workers, at most
-  // `prefetch` ahead. Decoded images are cached in memory (every entry is decoded once).
+  // `prefetch` ahead. Decoded entries are kept in memory up to `cache_bytes` (17 bytes a pixel:
+  // RGB and mask as floats, labels as bytes); entries beyond it are decoded again each time they
+  // are drawn, so a data set of any size trains in bounded memory.
   // `batch` is the global batch; this loader yields its samples slice_begin .. + slice_count
   // (a data-parallel process's share; slice_count 0 = the whole batch).
   BatchLoader(const Dataset& dataset, int resolution, int batch, uint64_t seed, long first_step,
-              int threads, int prefetch, int slice_begin = 0, int slice_count = 0);
+              int threads, int prefetch, int slice_begin = 0, int slice_count = 0,
+              size_t cache_bytes = size_t{4} << 30);
   ~BatchLoader();
   BatchLoader(const BatchLoader&) = delete;
   BatchLoader& operator=(const BatchLoader&) = delete;
-  TrainBatch Next();  // rethrows a worker's error
+  TrainBatch Next();     // rethrows a worker's error
+  size_t CachedBytes();  // memory held by cached entries (at most cache_bytes)
+  int CachedEntries();
 
  private:
   void Work();
@@ -58,6 +63,8 @@ class BatchLoader {
   std::map<long, TrainBatch> ready_;
   std::vector<torch::Tensor> cache_rgb_, cache_mask_, cache_seg_;
   std::vector<char> cached_;
+  size_t cache_limit_ = 0, cache_used_ = 0;
+  int cache_count_ = 0;
   std::exception_ptr error_;
   bool stop_ = false;
   std::vector<std::thread> workers_;

@@ -44,7 +44,7 @@ constexpr int kSnapshotVersion = 1;
       blur_fade_kimg, gpc_prob, gpc_ramp_kimg, face_drop_prob, adversarial, lambda_adv,          \
       lambda_rgb, lambda_mask, lambda_seg, lambda_seg_mesh, lambda_pos, lambda_scale, lambda_uv, \
       scale_min_mm, scale_max_mm, kimg_per_tick, snapshot_ticks, grid_seeds, grid_yaws,          \
-      eval_seeds, eval_cameras, baseline_subjects, loader_threads, prefetch_batches
+      eval_seeds, eval_cameras, baseline_subjects, loader_threads, prefetch_batches, data_cache_mb
 
 void to_json(Json& nlohmann_json_j, const TrainOptions& nlohmann_json_t) {
   NLOHMANN_JSON_EXPAND(NLOHMANN_JSON_PASTE(NLOHMANN_JSON_TO, GH_TRAIN_OPTION_FIELDS_A))
@@ -120,6 +120,8 @@ void TrainOptions::Check() const {
                   "must be >= 0 and baseline_subjects >= 1");
   GH_CHECK_OPTION(loader_threads >= 1 && prefetch_batches >= 1, "loader_threads",
                   "and prefetch_batches must be at least 1");
+  GH_CHECK_OPTION(std::isfinite(data_cache_mb) && data_cache_mb >= 0, "data_cache_mb",
+                  "must be a finite number of MB >= 0");
   ParseSeedList(grid_seeds, "grid_seeds");
   if (!eval_seeds.empty()) ParseSeedList(eval_seeds, "eval_seeds");
 }
@@ -695,7 +697,8 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   }
 
   BatchLoader loader(dataset, o.image_res, o.batch, static_cast<uint64_t>(o.seed), st.step,
-                     o.loader_threads, o.prefetch_batches, slice_begin, local_batch);
+                     o.loader_threads, o.prefetch_batches, slice_begin, local_batch,
+                     static_cast<size_t>(o.data_cache_mb * 1048576.0));
   std::map<std::string, double> sums;
   long tick_steps = 0;
   Timer tick_timer, run_timer;
@@ -836,6 +839,8 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
       line["sec_per_kimg"] = secs / (tick_steps * bs / 1000.0);
       line["img_per_sec"] = tick_steps * bs / std::max(secs, 1e-9);
       line["peak_rss_mb"] = PeakRssMb();
+      line["data_cache_mb"] = loader.CachedBytes() / 1048576.0;
+      line["data_cached_entries"] = loader.CachedEntries();
       line["blur_sigma"] = blur_sigma;
       line["gpc_swap_prob"] = swap_p;
       line["timestamp"] = NowUtcIso8601();

@@ -86,10 +86,11 @@ struct TrainOptions {
   std::string grid_seeds = "0-3";  // seeds of the fakes grids (rows)
   int grid_yaws = 5;               // views per seed over yaw 0..180 degrees
   std::string eval_seeds = "1000000-1000007";  // held-out subjects of the fidelity metric
-  int eval_cameras = 4;        // held-out cameras per subject (fixed pose-sampler draw)
-  int baseline_subjects = 16;  // teacher subjects averaged per camera for the baseline
-  int loader_threads = 2;      // background threads decoding and batching images
-  int prefetch_batches = 3;    // batches decoded ahead of the training loop
+  int eval_cameras = 4;         // held-out cameras per subject (fixed pose-sampler draw)
+  int baseline_subjects = 16;   // teacher subjects averaged per camera for the baseline
+  int loader_threads = 2;       // background threads decoding and batching images
+  int prefetch_batches = 3;     // batches decoded ahead of the training loop
+  double data_cache_mb = 4096;  // MB of decoded training images kept in memory (17 bytes/pixel)
 
   void Check() const;
 };

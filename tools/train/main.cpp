@@ -70,5 +70,8 @@ int main(int argc, char** argv) {
   app.add_option("--lambda-adv", o.lambda_adv, "weight of the adversarial loss");
   app.add_option("--baseline-subjects", o.baseline_subjects,
                  "teacher subjects averaged per camera for the fidelity baseline");
+  app.add_option("--loader-threads", o.loader_threads, "threads decoding training images");
+  app.add_option("--data-cache-mb", o.data_cache_mb,
+                 "MB of decoded training images kept in memory (0: decode every time)");
   return gh::tool::Main(app, stages, argc, argv);
 }
