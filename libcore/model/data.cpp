@@ -138,13 +138,12 @@ TrainBatch BatchLoader::Assemble(long step) {
       mask.push_back(m);
       seg.push_back(s);
       // Labels are 0..2: a byte each in the cache, int64 only in the batch.
-      torch::Tensor s8 = s.to(torch::kUInt8);
-      const size_t bytes = r.nbytes() + m.nbytes() + s8.nbytes();
+      const size_t bytes = r.nbytes() + m.nbytes() + static_cast<size_t>(s.numel());
       std::lock_guard<std::mutex> lock(mutex_);
       if (cached_[e] == 0 && cache_used_ + bytes <= cache_limit_) {
         cache_rgb_[e] = r;
         cache_mask_[e] = m;
-        cache_seg_[e] = s8;
+        cache_seg_[e] = s.to(torch::kUInt8);
         cached_[e] = 1;
         cache_used_ += bytes;
         ++cache_count_;
