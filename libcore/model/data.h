@@ -42,8 +42,7 @@ class BatchLoader {
   // `batch` is the global batch; this loader yields its samples slice_begin .. + slice_count
   // (a data-parallel process's share; slice_count 0 = the whole batch).
   BatchLoader(const Dataset& dataset, int resolution, int batch, uint64_t seed, long first_step,
-              int threads, int prefetch, int slice_begin = 0, int slice_count = 0,
-              size_t cache_bytes = size_t{4} << 30);
+              int threads, int prefetch, int slice_begin, int slice_count, size_t cache_bytes);
   ~BatchLoader();
   BatchLoader(const BatchLoader&) = delete;
   BatchLoader& operator=(const BatchLoader&) = delete;
