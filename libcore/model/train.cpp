@@ -772,6 +772,17 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
       sums["G/" + name] += value.item<double>();
     }
     sums["G/total"] += g_loss.item<double>();
+    {
+      // What the textures make of the Gaussians: median largest axis (mm) and mean opacity.
+      // Hair scales far below the texel spacing show up in renders as a lattice of dots.
+      torch::NoGradGuard no_grad;
+      for (const auto& [part, gb] :
+           {std::pair<const char*, const GaussianBatch*>{"face", &gen.face}, {"hair", &gen.hair}}) {
+        sums[std::string("gauss/") + part + "_scale_mm"] +=
+            (gb->scales.amax(-1) / kWorldUnitsPerMm).median().item<double>();
+        sums[std::string("gauss/") + part + "_opacity"] += gb->opacities.mean().item<double>();
+      }
+    }
     g_opt.zero_grad();
     g_loss.backward();
     dp.AverageGradients(g->parameters());
@@ -849,11 +860,12 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
       char text[256];
       std::snprintf(text, sizeof(text),
                     "tick %d kimg %.2f  G %.4f rgb %.4f mask %.4f seg %.4f mesh %.4f  D %.4f  "
-                    "%.3f s/step  %.0f MB",
+                    "%.3f s/step  %.0f MB  scale face %.2f hair %.2f mm",
                     st.tick, st.nimg / 1000.0, line.value("G/total", 0.0), line.value("G/rgb", 0.0),
                     line.value("G/mask", 0.0), line.value("G/seg", 0.0),
                     line.value("G/seg_mesh", 0.0), line.value("D/loss", 0.0), secs / tick_steps,
-                    PeakRssMb());
+                    PeakRssMb(), line.value("gauss/face_scale_mm", 0.0),
+                    line.value("gauss/hair_scale_mm", 0.0));
       log(text);
       sums.clear();
       tick_steps = 0;

@@ -57,6 +57,15 @@ TEST_F(TrainTest, TinyRunOverfitsOneSubject) {
                           "kimg", "sec_per_kimg", "peak_rss_mb"}) {
     EXPECT_TRUE(stats.back().contains(key)) << key;
   }
+  // Gaussian statistics: scales below the cap, opacities in [0, 1].
+  for (const char* part : {"face", "hair"}) {
+    const double scale = stats.back()[std::string("gauss/") + part + "_scale_mm"];
+    const double opacity = stats.back()[std::string("gauss/") + part + "_opacity"];
+    EXPECT_GT(scale, 0.0) << part;
+    EXPECT_LE(scale, o.scale_cap_mm) << part;
+    EXPECT_GE(opacity, 0.0) << part;
+    EXPECT_LE(opacity, 1.0) << part;
+  }
   // The snapshot loads into a generator that renders the subject.
   Generator g = LoadGenerator(s.last_snapshot);
   EXPECT_EQ(g->config().texture_res, 16);
