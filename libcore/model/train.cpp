@@ -776,12 +776,13 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
       // What the textures make of the Gaussians: median largest axis (mm) and mean opacity.
       // Hair scales far below the texel spacing show up in renders as a lattice of dots.
       torch::NoGradGuard no_grad;
-      for (const auto& [part, gb] :
-           {std::pair<const char*, const GaussianBatch*>{"face", &gen.face}, {"hair", &gen.hair}}) {
-        sums[std::string("gauss/") + part + "_scale_mm"] +=
-            (gb->scales.amax(-1) / kWorldUnitsPerMm).median().item<double>();
-        sums[std::string("gauss/") + part + "_opacity"] += gb->opacities.mean().item<double>();
-      }
+      auto note = [&](const std::string& part, const GaussianBatch& gaussians) {
+        sums["gauss/" + part + "_scale_mm"] +=
+            (gaussians.scales.amax(-1) / kWorldUnitsPerMm).median().item<double>();
+        sums["gauss/" + part + "_opacity"] += gaussians.opacities.mean().item<double>();
+      };
+      note("face", gen.face);
+      note("hair", gen.hair);
     }
     g_opt.zero_grad();
     g_loss.backward();
