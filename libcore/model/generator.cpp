@@ -237,6 +237,13 @@ void GeneratorImpl::Build() {
   hair_offset_head =
       register_module("hair_offset_head", FullyConnected(3, 3, false, 1.0, 0.0, 0.0));
 
+  if (c.texture_bias) {
+    const int64_t t = c.texture_res;
+    face_texture_bias =
+        register_parameter("face_texture_bias", torch::zeros({kTextureChannels, t, t}));
+    hair_texture_bias =
+        register_parameter("hair_texture_bias", torch::zeros({kTextureChannels, t, t}));
+  }
   auto longs = torch::TensorOptions().dtype(torch::kLong);
   face_vertices = register_buffer("face_vertices", torch::zeros({c.face_vertices, 3}));
   face_faces = register_buffer("face_faces", torch::zeros({c.face_faces, 3}, longs));
@@ -302,28 +309,42 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
 
 GeneratorOutput GeneratorImpl::Synthesize(const torch::Tensor& w_hair, const torch::Tensor& w_face,
                                           const SynthesisControl& control) {
-  GeneratorOutput out;
   const int64_t batch = w_hair.size(0);
-  out.w_hair = w_hair;
-  out.w_face = w_face;
-  out.theta = geom_out->forward(geom_hidden->forward(w_hair)) * theta_scale;
-  out.hair_vertices = HairVertices(out.theta);
+  auto theta = geom_out->forward(geom_hidden->forward(w_hair)) * theta_scale;
   auto hair_cond = w_face;
   if (control.drop_face.defined()) {
     hair_cond = torch::where(control.drop_face.view({batch, 1}), torch::zeros_like(w_face), w_face);
   }
   const NoiseInput noise(control.noise_mode, control.noise_offset, control.noise_batch);
-  out.face_texture = g_face->forward(w_face, torch::Tensor(), noise);
-  out.hair_texture = g_hair->forward(w_hair, hair_cond, noise, control.cfg_omega);
+  auto face_texture = g_face->forward(w_face, torch::Tensor(), noise);
+  auto hair_texture = g_hair->forward(w_hair, hair_cond, noise, control.cfg_omega);
+  if (config_.texture_bias) {
+    face_texture = face_texture + face_texture_bias;
+    hair_texture = hair_texture + hair_texture_bias;
+  }
+  GeneratorOutput out = FromTextures(face_texture, hair_texture, theta);
+  out.w_hair = w_hair;
+  out.w_face = w_face;
+  return out;
+}
+
+GeneratorOutput GeneratorImpl::FromTextures(const torch::Tensor& face_texture,
+                                            const torch::Tensor& hair_texture,
+                                            const torch::Tensor& theta) {
+  GeneratorOutput out;
+  const int64_t batch = face_texture.size(0);
+  out.theta = theta;
+  out.hair_vertices = HairVertices(theta);
+  out.face_texture = face_texture;
+  out.hair_texture = hair_texture;
   auto face_points = TexelSurfacePoints(face_vertices.unsqueeze(0), face_corner_ids, face_bary)
                          .expand({batch, -1, -1});
-  out.face =
-      Activate(out.face_texture, face_texel_index, face_points, face_frame_quats.unsqueeze(0),
-               face_offset_head, config_.face_offset_clamp_mm, face_scale_logit);
+  out.face = Activate(face_texture, face_texel_index, face_points, face_frame_quats.unsqueeze(0),
+                      face_offset_head, config_.face_offset_clamp_mm, face_scale_logit);
   auto hair_points = TexelSurfacePoints(out.hair_vertices, hair_corner_ids, hair_bary);
   auto hair_frames = SurfaceFrameQuats(out.hair_vertices, hair_corner_ids);
-  out.hair = Activate(out.hair_texture, hair_texel_index, hair_points, hair_frames,
-                      hair_offset_head, config_.hair_offset_clamp_mm, hair_scale_logit);
+  out.hair = Activate(hair_texture, hair_texel_index, hair_points, hair_frames, hair_offset_head,
+                      config_.hair_offset_clamp_mm, hair_scale_logit);
   return out;
 }
 

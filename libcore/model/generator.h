@@ -29,6 +29,7 @@ struct GeneratorConfig {
   int channel_base = 32768;            // synthesis channels at resolution r: min(base / r, max)
   int channel_max = 512;               // synthesis channel cap
   bool use_noise = true;               // per-pixel noise inputs in the synthesis layers
+  bool texture_bias = false;           // learned raw texture added to both G outputs
   int attention_tokens = 16;           // tokens w_face is split into (w_dim must be divisible)
   int attention_heads = 4;             // attention heads (must divide every block's channels)
   double face_offset_clamp_mm = 40.0;  // mm, bound of each face Gaussian's offset from the surface
@@ -49,10 +50,10 @@ struct GeneratorConfig {
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(
     GeneratorConfig, z_dim, w_dim, mapping_layers, mapping_lr_mult, geom_layers, texture_res,
-    channel_base, channel_max, use_noise, attention_tokens, attention_heads, face_offset_clamp_mm,
-    hair_offset_clamp_mm, scale_cap_mm, scale_init_mm, scale_init_spacing, opacity_init, torgb_init,
-    face_scale_init_mm, hair_scale_init_mm, face_vertices, face_faces, face_texels, hair_vertices,
-    hair_faces, hair_texels, pca_components)
+    channel_base, channel_max, use_noise, texture_bias, attention_tokens, attention_heads,
+    face_offset_clamp_mm, hair_offset_clamp_mm, scale_cap_mm, scale_init_mm, scale_init_spacing,
+    opacity_init, torgb_init, face_scale_init_mm, hair_scale_init_mm, face_vertices, face_faces,
+    face_texels, hair_vertices, hair_faces, hair_texels, pca_components)
 
 // The linear hair model M(theta) = mean + sum_k theta_k basis_k (basis_k = sigma X_k).
 struct HairBasis {
@@ -127,6 +128,10 @@ class GeneratorImpl : public torch::nn::Module {
     auto [w_hair, w_face] = Map(z, c, psi);
     return Synthesize(w_hair, w_face, control);
   }
+  // The Gaussians of raw textures [B, 14, T, T] and hair coefficients theta [B, K] (the second
+  // half of Synthesize; bench/fit_textures fits textures directly through it).
+  GeneratorOutput FromTextures(const torch::Tensor& face_texture, const torch::Tensor& hair_texture,
+                               const torch::Tensor& theta);
   // theta -> hair vertices [B, V, 3] (differentiable).
   torch::Tensor HairVertices(const torch::Tensor& theta) const;
 
@@ -144,6 +149,12 @@ class GeneratorImpl : public torch::nn::Module {
   torch::Tensor hair_texel_index, hair_corner_ids, hair_bary, hair_uv;
   // Per-texel initial scale as a logit of scale / scale_cap ([N]).
   torch::Tensor face_scale_logit, hair_scale_logit;
+  // Learned raw textures [14, T, T] added to the synthesis outputs (undefined unless texture_bias),
+  // zero at the start. The mean head's texels are then free parameters, which fit as fast as an
+  // optimised 3DGS scene, while a synthesis network fits fine detail slowly (its spectral bias);
+  // the network is left to learn what the latent changes. bench/fit_textures, one teacher image,
+  // 300 steps: RGB L1 0.034 through the network alone, 0.017 with the bias, 0.010 free textures.
+  torch::Tensor face_texture_bias, hair_texture_bias;
 
  private:
   GaussianBatch Activate(const torch::Tensor& texture, const torch::Tensor& texel_index,

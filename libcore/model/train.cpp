@@ -36,9 +36,9 @@ constexpr int kSnapshotVersion = 1;
 #define GH_TRAIN_OPTION_FIELDS_A                                                                   \
   data, templates, pca, out, profile, deviations, resume, device, threads, seed, w_dim,            \
       mapping_layers, mapping_lr_mult, texture_res, g_channel_base, g_channel_max, use_noise,      \
-      attention_tokens, attention_heads, face_offset_clamp_mm, hair_offset_clamp_mm, scale_cap_mm, \
-      scale_init_mm, image_res, d_channel_base, d_channel_max, d_cmap_dim, d_mapping_layers,       \
-      mbstd_group, batch, total_kimg, g_lr
+      texture_bias, attention_tokens, attention_heads, face_offset_clamp_mm, hair_offset_clamp_mm, \
+      scale_cap_mm, scale_init_mm, image_res, d_channel_base, d_channel_max, d_cmap_dim,           \
+      d_mapping_layers, mbstd_group, batch, total_kimg, g_lr
 #define GH_TRAIN_OPTION_FIELDS_B                                                                 \
   d_lr, adam_beta1, adam_beta2, r1_gamma, r1_interval, ema_kimg, ema_rampup, blur_init_sigma,    \
       blur_fade_kimg, gpc_prob, gpc_ramp_kimg, face_drop_prob, adversarial, lambda_adv,          \
@@ -135,6 +135,7 @@ GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& o) {
   c.channel_base = o.g_channel_base;
   c.channel_max = o.g_channel_max;
   c.use_noise = o.use_noise;
+  c.texture_bias = o.texture_bias;
   c.attention_tokens = o.attention_tokens;
   c.attention_heads = o.attention_heads;
   c.face_offset_clamp_mm = o.face_offset_clamp_mm;

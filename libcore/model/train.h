@@ -35,6 +35,7 @@ struct TrainOptions {
   int g_channel_base = 32768;          // synthesis channels at res r: min(base / r, max)
   int g_channel_max = 512;             // synthesis channel cap
   bool use_noise = true;               // noise inputs in the synthesis layers
+  bool texture_bias = false;           // learned per-texel texture added to G_face / G_hair output
   int attention_tokens = 16;           // tokens w_face is split into for the cross-attention
   int attention_heads = 4;             // heads of the cross-attention
   double face_offset_clamp_mm = 40.0;  // mm, bound of the face Gaussians' offsets

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <sstream>
+
 #include "base/camera.h"
 #include "base/error.h"
 #include "fixture.h"
@@ -187,6 +189,49 @@ TEST_F(GeneratorTest, SameSeedSameResult) {
   // Different latents give different heads.
   auto c2 = g_->forward(LatentsFromSeeds({7, 8}), FrontLabels(2), 1.0, c);
   EXPECT_FALSE(torch::equal(a.face_texture, c2.face_texture));
+}
+
+// The learned per-texel textures start at zero (the network alone), receive a gradient, move the
+// output when changed, and travel through save / load.
+TEST_F(GeneratorTest, TextureBiasStartsAtZeroLearnsAndSaves) {
+  GeneratorConfig config = TinyConfig();
+  config.texture_bias = true;
+  torch::manual_seed(11);
+  Generator biased(config, assets_);
+  ASSERT_TRUE(biased->face_texture_bias.defined());
+  EXPECT_FALSE(g_->face_texture_bias.defined());
+  EXPECT_EQ(biased->hair_texture_bias.sizes(), (std::vector<int64_t>{kTextureChannels, 16, 16}));
+  auto z = LatentsFromSeeds({5, 6});
+  SynthesisControl c;
+  c.noise_mode = NoiseMode::kConst;
+  {
+    torch::NoGradGuard no_grad;
+    auto a = g_->forward(z, FrontLabels(2), 1.0, c), b = biased->forward(z, FrontLabels(2), 1.0, c);
+    EXPECT_TRUE(torch::equal(a.face_texture, b.face_texture));
+    EXPECT_TRUE(torch::equal(a.hair_texture, b.hair_texture));
+  }
+  auto out = biased->forward(z, FrontLabels(2), 1.0, c);
+  (out.face.rgb.square().mean() + out.hair.opacities.mean()).backward();
+  for (const auto* p : {&biased->face_texture_bias, &biased->hair_texture_bias}) {
+    ASSERT_TRUE(p->grad().defined());
+    EXPECT_GT(p->grad().abs().sum().item<double>(), 0.0);
+  }
+  torch::NoGradGuard no_grad;
+  biased->face_texture_bias.normal_();
+  auto moved = biased->forward(z, FrontLabels(2), 1.0, c);
+  EXPECT_FALSE(torch::allclose(moved.face.rgb, out.face.rgb));
+  std::stringstream stream;
+  {
+    torch::serialize::OutputArchive archive;
+    biased->save(archive);
+    archive.save_to(stream);
+  }
+  torch::serialize::InputArchive archive;
+  archive.load_from(stream);
+  Generator loaded(biased->config());
+  loaded->load(archive);
+  EXPECT_TRUE(torch::equal(loaded->face_texture_bias, biased->face_texture_bias));
+  EXPECT_TRUE(torch::equal(loaded->forward(z, FrontLabels(2), 1.0, c).face.rgb, moved.face.rgb));
 }
 
 TEST(GeneratorMath, QuatFromMatrixRoundTrip) {

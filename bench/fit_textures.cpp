@@ -1,0 +1,158 @@
+// How fast can the Gaussians of the 3DGH generator fit one teacher image? Fits the entries of a
+// dataset (all views of its subject) either with the raw Gaussian textures and theta as free
+// parameters (--mode free: the renderer, the templates and the activations alone) or through the
+// synthesis network of a training profile (--mode net: everything train's generator step has but
+// the discriminator). Same loss terms and weights as train without the adversarial one. Prints the
+// RGB L1 per step and writes the teacher and the fit side by side for every entry.
+//   fit_textures --data DIR --templates DIR --pca DIR --profile configs/train/cpu.json
+//                [--mode free|net] [--steps 300] [--lr L] [--beta1 B] [--out PREFIX]
+//                [--torgb-init X] [--texture-bias true]
+#include <torch/torch.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "base/config.h"
+#include "base/image.h"
+#include "base/log.h"
+#include "model/data.h"
+#include "model/generator.h"
+#include "model/losses.h"
+#include "model/train.h"
+#include "teacher/dataset.h"
+
+namespace {
+
+gh::Image ToImage(const torch::Tensor& chw) {
+  auto hwc = chw.detach().clamp(0.0, 1.0).permute({1, 2, 0}).contiguous().to(torch::kFloat);
+  gh::Image image(static_cast<int>(hwc.size(1)), static_cast<int>(hwc.size(0)),
+                  static_cast<int>(hwc.size(2)));
+  std::memcpy(image.data.data(), hwc.data_ptr<float>(), image.data.size() * sizeof(float));
+  return image;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string data, templates, pca, profile, mode = "free", out = "fit";
+  int steps = 300, threads = 2;
+  double lr = -1.0, beta1 = -1.0, torgb_init = -1.0;
+  bool texture_bias = false;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string key = argv[i], value = argv[i + 1];
+    if (key == "--data") data = value;
+    if (key == "--templates") templates = value;
+    if (key == "--pca") pca = value;
+    if (key == "--profile") profile = value;
+    if (key == "--mode") mode = value;
+    if (key == "--out") out = value;
+    if (key == "--steps") steps = std::atoi(value.c_str());
+    if (key == "--threads") threads = std::atoi(value.c_str());
+    if (key == "--lr") lr = std::atof(value.c_str());
+    if (key == "--beta1") beta1 = std::atof(value.c_str());
+    if (key == "--torgb-init") torgb_init = std::atof(value.c_str());
+    if (key == "--texture-bias") texture_bias = value == "true";
+  }
+  if (data.empty() || templates.empty() || pca.empty() || profile.empty() ||
+      (mode != "free" && mode != "net")) {
+    std::fprintf(stderr,
+                 "usage: fit_textures --data DIR --templates DIR --pca DIR --profile JSON "
+                 "[--mode free|net] [--steps N] [--lr L] [--beta1 B] [--out PREFIX]\n");
+    return 2;
+  }
+  try {
+    torch::manual_seed(0);
+    torch::set_num_threads(threads);
+    gh::model::TrainOptions o;
+    gh::model::from_json(gh::ReadConfigFile(profile), o);
+    if (lr < 0) lr = mode == "free" ? 0.01 : o.g_lr;
+    if (beta1 < 0) beta1 = mode == "free" ? 0.9 : o.adam_beta1;
+    const gh::Dataset dataset = gh::ReadDataset(data);
+    const int n = static_cast<int>(dataset.entries.size());
+    std::vector<torch::Tensor> rgb(n), mask(n), seg(n), z(n), label(n);
+    for (int e = 0; e < n; ++e) {
+      gh::model::LoadEntry(dataset, e, o.image_res, &rgb[e], &mask[e], &seg[e]);
+      const auto& entry = dataset.entries[e];
+      z[e] = torch::from_blob(const_cast<float*>(dataset.latents.data() + entry.latent_row * 512),
+                              {512}, torch::kFloat)
+                 .clone();
+      label[e] =
+          torch::from_blob(const_cast<float*>(entry.label.data()), {25}, torch::kFloat).clone();
+    }
+    auto real_rgb = torch::stack(rgb), real_mask = torch::stack(mask), real_seg = torch::stack(seg);
+    auto labels = torch::stack(label), zs = torch::stack(z);
+    auto [wfc, k] = gh::model::SplitCameraLabels(labels);
+
+    gh::model::GeneratorConfig config = gh::model::GeneratorConfigFromOptions(o);
+    if (torgb_init > 0) config.torgb_init = torgb_init;
+    if (texture_bias) config.texture_bias = true;
+    gh::model::Generator g(config,
+                           gh::model::LoadGeneratorAssets(templates, pca, config.texture_res));
+    const int t = config.texture_res;
+    auto face_tex = torch::zeros({1, gh::model::kTextureChannels, t, t}, torch::requires_grad());
+    auto hair_tex = torch::zeros({1, gh::model::kTextureChannels, t, t}, torch::requires_grad());
+    auto theta = torch::zeros({1, g->config().pca_components}, torch::requires_grad());
+    std::vector<torch::Tensor> params;
+    if (mode == "free") {
+      params = {face_tex, hair_tex, theta};
+      // The offset heads map the raw position channels; free textures train them too.
+      for (auto& p : g->face_offset_head->parameters()) params.push_back(p);
+      for (auto& p : g->hair_offset_head->parameters()) params.push_back(p);
+    } else {
+      params = g->parameters();
+    }
+    torch::optim::Adam opt(params, torch::optim::AdamOptions(lr).betas({beta1, o.adam_beta2}));
+    std::printf(
+        "fit_textures: mode %s, %d entries at %d px, textures %d^2 (%d face + %d hair "
+        "Gaussians), lr %g, beta1 %g, %d steps\n",
+        mode.c_str(), n, o.image_res, t, g->config().face_texels, g->config().hair_texels, lr,
+        beta1, steps);
+    gh::Timer timer;
+    gh::model::RenderedBatch r;
+    for (int step = 0; step <= steps; ++step) {
+      gh::model::GeneratorOutput gen;
+      if (mode == "free") {
+        gen = g->FromTextures(face_tex.expand({n, -1, -1, -1}), hair_tex.expand({n, -1, -1, -1}),
+                              theta.expand({n, -1}));
+      } else {
+        gh::model::SynthesisControl control;
+        control.noise_mode = gh::model::NoiseMode::kConst;
+        gen = g->forward(zs, labels, 1.0, control);
+      }
+      r = gh::model::RenderGenerated(g, gen, wfc, k, o.image_res, true);
+      auto l1 = (r.rgb - real_rgb).abs().mean();
+      auto loss =
+          o.lambda_rgb * l1 + o.lambda_mask * (r.mask - real_mask).abs().mean() +
+          o.lambda_seg * gh::model::SegCrossEntropy(r.seg, real_seg) +
+          o.lambda_seg_mesh * (r.mesh_labels - real_seg.to(torch::kFloat)).abs().mean() +
+          o.lambda_pos * 0.5 *
+              (gh::model::OffsetNormMm(gen.face.offsets) +
+               gh::model::OffsetNormMm(gen.hair.offsets)) +
+          o.lambda_scale * 0.5 *
+              (gh::model::ScaleRangePenalty(gen.face.scales, o.scale_min_mm, o.scale_max_mm) +
+               gh::model::ScaleRangePenalty(gen.hair.scales, o.scale_min_mm, o.scale_max_mm)) +
+          o.lambda_uv * gh::model::UvTotalVariation(r.uv, r.mask, r.seg);
+      if (step % 25 == 0 || step == steps) {
+        const double psnr = gh::model::Psnr(r.rgb.detach(), real_rgb).mean().item<double>();
+        std::printf("step %4d  rgb L1 %.4f  PSNR %.2f  loss %.4f  %.2f s/step\n", step,
+                    l1.item<double>(), psnr, loss.item<double>(),
+                    step ? timer.Seconds() / step : 0.0);
+        std::fflush(stdout);
+      }
+      if (step == steps) break;
+      opt.zero_grad();
+      loss.backward();
+      opt.step();
+    }
+    for (int e = 0; e < n; ++e) {
+      gh::WriteImage(out + "_" + std::to_string(e) + ".png",
+                     gh::MakeGrid({ToImage(real_rgb[e]), ToImage(r.rgb[e])}, 2));
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fit_textures: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
