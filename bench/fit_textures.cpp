@@ -6,7 +6,7 @@
 // RGB L1 per step and writes the teacher and the fit side by side for every entry.
 //   fit_textures --data DIR --templates DIR --pca DIR --profile configs/train/cpu.json
 //                [--mode free|net] [--steps 300] [--lr L] [--beta1 B] [--out PREFIX]
-//                [--torgb-init X] [--texture-bias true]
+//                [--torgb-init X] [--texture-bias true|false (default: the profile's)]
 #include <torch/torch.h>
 
 #include <cstdio>
@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
   std::string data, templates, pca, profile, mode = "free", out = "fit";
   int steps = 300, threads = 2;
   double lr = -1.0, beta1 = -1.0, torgb_init = -1.0;
-  bool texture_bias = false;
+  int texture_bias = -1;  // -1: as the profile says
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string key = argv[i], value = argv[i + 1];
     if (key == "--data") data = value;
@@ -53,7 +53,7 @@ int main(int argc, char** argv) {
     if (key == "--lr") lr = std::atof(value.c_str());
     if (key == "--beta1") beta1 = std::atof(value.c_str());
     if (key == "--torgb-init") torgb_init = std::atof(value.c_str());
-    if (key == "--texture-bias") texture_bias = value == "true";
+    if (key == "--texture-bias") texture_bias = value == "true" ? 1 : 0;
   }
   if (data.empty() || templates.empty() || pca.empty() || profile.empty() ||
       (mode != "free" && mode != "net")) {
@@ -87,7 +87,7 @@ int main(int argc, char** argv) {
 
     gh::model::GeneratorConfig config = gh::model::GeneratorConfigFromOptions(o);
     if (torgb_init > 0) config.torgb_init = torgb_init;
-    if (texture_bias) config.texture_bias = true;
+    if (texture_bias >= 0) config.texture_bias = texture_bias == 1;
     gh::model::Generator g(config,
                            gh::model::LoadGeneratorAssets(templates, pca, config.texture_res));
     const int t = config.texture_res;
