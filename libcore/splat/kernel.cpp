@@ -302,8 +302,8 @@ void SortByDepth(std::vector<double>& keys, std::vector<int32_t>& ids) {
 
 // The tasks of the pixel loops: one row of tiles of one image each (b * tiles_y + tile row), so
 // that threads write disjoint stretches of the outputs (a tile row of 8 pixels is only part of a
-// cache line) and share fewer Gaussians. Those with the most pairs first, so that the dynamic
-// schedule balances the threads.
+// cache line) and share fewer Gaussians. Those with the most pairs first, so that the forward's
+// dynamic schedule and the backward's round robin balance the threads.
 std::vector<int64_t> RowJobsByWork(const int64_t* tile_offsets, int64_t batch, int tiles_x,
                                    int tiles_y) {
   const int64_t count = batch * tiles_y;
@@ -719,7 +719,10 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
     const V zero = V{}, one = zero + T(1), max_alpha = zero + T(kSplatMaxAlpha);
     const V min_alpha = zero + T(kSplatMinAlpha);
 
-#pragma omp for schedule(dynamic)
+    // Static round robin over the jobs (largest first): which thread adds which job's gradients
+    // into its buffer no longer depends on timing, so a run on N threads is reproducible (with a
+    // dynamic schedule the per-thread sums, and so the training runs, differed in the last bits).
+#pragma omp for schedule(static, 1)
     for (int64_t rank = 0; rank < num_row_jobs; ++rank) {
       const int64_t b = row_jobs[rank] / tiles_y;
       for (int tile = static_cast<int>(row_jobs[rank] % tiles_y) * tiles_x,

@@ -475,6 +475,15 @@ TEST(SplatRender, ThreadCountDoesNotChangeTheResult) {
       EXPECT_LT(MaxAbs(g_one[k] - g_many[k]), 1e-4 * (1 + MaxAbs(g_one[k])))
           << kNames[kDifferentiable[k]] << ", " << threads << " threads";
     }
+    // On a given number of threads the gradients are bit-identical from call to call: which
+    // thread sums which tile rows does not depend on timing, so training runs are reproducible.
+    for (int repeat = 0; repeat < 4; ++repeat) {
+      const auto g_again = FastGradients(scene, loss);
+      for (size_t k = 0; k < g_many.size(); ++k) {
+        EXPECT_TRUE(torch::equal(g_again[k], g_many[k]))
+            << kNames[kDifferentiable[k]] << ", " << threads << " threads, repeat " << repeat;
+      }
+    }
   }
   at::set_num_threads(saved);
 }
