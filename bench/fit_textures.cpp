@@ -109,6 +109,7 @@ int main(int argc, char** argv) {
         "Gaussians), lr %g, beta1 %g, %d steps\n",
         mode.c_str(), n, o.image_res, t, g->config().face_texels, g->config().hair_texels, lr,
         beta1, steps);
+    const auto weights = gh::model::GeneratorTermWeights(o);
     gh::Timer timer;
     gh::model::RenderedBatch r;
     for (int step = 0; step <= steps; ++step) {
@@ -122,18 +123,10 @@ int main(int argc, char** argv) {
         gen = g->forward(zs, labels, 1.0, control);
       }
       r = gh::model::RenderGenerated(g, gen, wfc, k, o.image_res, true);
-      auto l1 = (r.rgb - real_rgb).abs().mean();
-      auto loss =
-          o.lambda_rgb * l1 + o.lambda_mask * (r.mask - real_mask).abs().mean() +
-          o.lambda_seg * gh::model::SegCrossEntropy(r.seg, real_seg) +
-          o.lambda_seg_mesh * (r.mesh_labels - real_seg.to(torch::kFloat)).abs().mean() +
-          o.lambda_pos * 0.5 *
-              (gh::model::OffsetNormMm(gen.face.offsets) +
-               gh::model::OffsetNormMm(gen.hair.offsets)) +
-          o.lambda_scale * 0.5 *
-              (gh::model::ScaleRangePenalty(gen.face.scales, o.scale_min_mm, o.scale_max_mm) +
-               gh::model::ScaleRangePenalty(gen.hair.scales, o.scale_min_mm, o.scale_max_mm)) +
-          o.lambda_uv * gh::model::UvTotalVariation(r.uv, r.mask, r.seg);
+      const auto terms = gh::model::GeneratorTerms(gen, r, real_rgb, real_mask, real_seg, o);
+      auto loss = torch::zeros({});
+      for (const auto& [name, value] : terms) loss = loss + weights.at(name) * value;
+      const torch::Tensor& l1 = terms.at("rgb");
       if (step % 25 == 0 || step == steps) {
         const double psnr = gh::model::Psnr(r.rgb.detach(), real_rgb).mean().item<double>();
         std::printf("step %4d  rgb L1 %.4f  PSNR %.2f  loss %.4f  %.2f s/step\n", step,

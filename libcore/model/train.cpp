@@ -468,6 +468,30 @@ int64_t ReadInt(torch::serialize::InputArchive& archive, const char* key) {
 
 }  // namespace
 
+std::map<std::string, torch::Tensor> GeneratorTerms(
+    const GeneratorOutput& gen, const RenderedBatch& r, const torch::Tensor& real_rgb,
+    const torch::Tensor& real_mask, const torch::Tensor& real_seg, const TrainOptions& o) {
+  std::map<std::string, torch::Tensor> terms;
+  terms["rgb"] = (r.rgb - real_rgb).abs().mean();
+  terms["mask"] = (r.mask - real_mask).abs().mean();
+  terms["seg"] = SegCrossEntropy(r.seg, real_seg);
+  if (r.mesh_labels.defined()) {
+    terms["seg_mesh"] = (r.mesh_labels - real_seg.to(torch::kFloat)).abs().mean();
+  }
+  terms["pos"] = 0.5 * (OffsetNormMm(gen.face.offsets) + OffsetNormMm(gen.hair.offsets));
+  terms["scale"] = 0.5 * (ScaleRangePenalty(gen.face.scales, o.scale_min_mm, o.scale_max_mm) +
+                          ScaleRangePenalty(gen.hair.scales, o.scale_min_mm, o.scale_max_mm));
+  terms["uv"] = UvTotalVariation(r.uv, r.mask, r.seg);
+  return terms;
+}
+
+std::map<std::string, double> GeneratorTermWeights(const TrainOptions& o) {
+  return {{"adv", o.lambda_adv},           {"rgb", o.lambda_rgb},
+          {"mask", o.lambda_mask},         {"seg", o.lambda_seg},
+          {"seg_mesh", o.lambda_seg_mesh}, {"pos", o.lambda_pos},
+          {"scale", o.lambda_scale},       {"uv", o.lambda_uv}};
+}
+
 HairBasis HairBasisFromPca(const HairPca& pca) {
   torch::NoGradGuard no_grad;
   const HairPcaModel model(pca);
@@ -748,25 +772,14 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
     auto gen = g->forward(z, c_cond, 1.0, control);
     const bool need_mesh = o.lambda_seg_mesh > 0;
     auto r = RenderGenerated(g, gen, wfc, k, o.image_res, need_mesh);
-    std::map<std::string, torch::Tensor> terms;
-    terms["rgb"] = (r.rgb - real_rgb).abs().mean();
-    terms["mask"] = (r.mask - real_mask).abs().mean();
-    terms["seg"] = SegCrossEntropy(r.seg, real_seg);
-    if (need_mesh) terms["seg_mesh"] = (r.mesh_labels - real_seg.to(torch::kFloat)).abs().mean();
-    terms["pos"] = 0.5 * (OffsetNormMm(gen.face.offsets) + OffsetNormMm(gen.hair.offsets));
-    terms["scale"] = 0.5 * (ScaleRangePenalty(gen.face.scales, o.scale_min_mm, o.scale_max_mm) +
-                            ScaleRangePenalty(gen.hair.scales, o.scale_min_mm, o.scale_max_mm));
-    terms["uv"] = UvTotalVariation(r.uv, r.mask, r.seg);
+    std::map<std::string, torch::Tensor> terms =
+        GeneratorTerms(gen, r, real_rgb, real_mask, real_seg, o);
     torch::Tensor fake_d_in = DInput(r.rgb, r.mask);
     if (o.adversarial) {
       auto logits = d->forward(GaussianBlur(fake_d_in, blur_sigma), labels);
       terms["adv"] = F::softplus(-logits).mean();
     }
-    const std::map<std::string, double> weights = {
-        {"adv", o.lambda_adv},           {"rgb", o.lambda_rgb},
-        {"mask", o.lambda_mask},         {"seg", o.lambda_seg},
-        {"seg_mesh", o.lambda_seg_mesh}, {"pos", o.lambda_pos},
-        {"scale", o.lambda_scale},       {"uv", o.lambda_uv}};
+    const std::map<std::string, double> weights = GeneratorTermWeights(o);
     torch::Tensor g_loss = torch::zeros({}, real_rgb.options());
     for (auto& [name, value] : terms) {
       g_loss = g_loss + weights.at(name) * value;

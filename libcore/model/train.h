@@ -3,6 +3,7 @@
 // folder: training_options.json, log.txt, stats.jsonl (one line per tick), reals.png,
 // fakes<kimg>.png, network-snapshot-<kimg>.pt (G, G_ema, D, optimiser states, step, options),
 // metric-fidelity.jsonl. `resume` continues from the newest snapshot exactly.
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -124,6 +125,14 @@ GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& options);
 // builds the generator's assets; mismatched templates and PCA are refused (InputError).
 GeneratorAssets LoadGeneratorAssets(const std::string& templates_dir, const std::string& pca_dir,
                                     int texture_res);
+
+// The generator's objective but the adversarial term, unweighted: rgb, mask, seg, seg_mesh (when
+// r.mesh_labels is defined), pos, scale, uv. real_seg holds labels [B,H,W] (int64).
+std::map<std::string, torch::Tensor> GeneratorTerms(
+    const GeneratorOutput& gen, const RenderedBatch& r, const torch::Tensor& real_rgb,
+    const torch::Tensor& real_mask, const torch::Tensor& real_seg, const TrainOptions& options);
+// The weight of each term of the generator's objective (adv and those of GeneratorTerms).
+std::map<std::string, double> GeneratorTermWeights(const TrainOptions& options);
 
 // The linear hair model of a PCA as mean + basis (read off the model at theta = 0 and unit
 // vectors).
