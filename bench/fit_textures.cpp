@@ -59,7 +59,8 @@ int main(int argc, char** argv) {
       (mode != "free" && mode != "net")) {
     std::fprintf(stderr,
                  "usage: fit_textures --data DIR --templates DIR --pca DIR --profile JSON "
-                 "[--mode free|net] [--steps N] [--lr L] [--beta1 B] [--out PREFIX]\n");
+                 "[--mode free|net] [--steps N] [--lr L] [--beta1 B] [--out PREFIX] "
+                 "[--torgb-init X] [--texture-bias true|false]\n");
     return 2;
   }
   try {
