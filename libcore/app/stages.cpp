@@ -269,6 +269,10 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
     std::mt19937_64 rng(777);
     double psnr = 0, ssim = 0, iou = 0, miou = 0;
     int n = 0;
+    // Where the error is: squared RGB error summed per teacher label (background, face, hair).
+    double region_se[3] = {0, 0, 0};
+    long region_px[3] = {0, 0, 0};
+    std::vector<Image> grid;  // per held-out seed (first 8): teacher, student, |error| x 2
     Progress progress("fidelity", static_cast<long>(seeds.size()));
     for (uint32_t seed : seeds) {
       std::vector<Camera> cams;
@@ -288,6 +292,17 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
         LabelImage mask(o.metric_res, o.metric_res);
         for (size_t i = 0; i < mask.data.size(); ++i) mask.data[i] = v.seg.data[i] > 0 ? 255 : 0;
         psnr += Psnr(v.rgb, t.rgb);
+        const RegionError region = SquaredErrorByLabel(v.rgb, t.rgb, t.seg, 3);
+        for (int k = 0; k < 3; ++k)
+          region_se[k] += region.squared_error[k], region_px[k] += region.pixels[k];
+        if (grid.size() < 8 * 3 && &cam == &cams.front()) {
+          Image err = v.rgb;
+          for (size_t i = 0; i < err.data.size(); ++i)
+            err.data[i] = std::min(1.0f, 2.0f * std::abs(v.rgb.data[i] - t.rgb.data[i]));
+          grid.push_back(t.rgb);
+          grid.push_back(v.rgb);
+          grid.push_back(err);
+        }
         ssim += Ssim(v.rgb, t.rgb);
         iou += MaskIou(mask, t.mask);
         double m = 0;
@@ -308,6 +323,22 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
                        {"ssim", ssim / n},
                        {"mask_iou", iou / n},
                        {"seg_miou_face_hair", miou / n}};
+    // Share of the squared error and PSNR within each region of the teacher's segmentation.
+    const double total_se = region_se[0] + region_se[1] + region_se[2];
+    const char* region_names[3] = {"background", "face", "hair"};
+    for (int k = 0; k < 3; ++k) {
+      line["results"][std::string("error_share_") + region_names[k]] =
+          total_se > 0 ? region_se[k] / total_se : 0.0;
+      const double mse = region_px[k] ? region_se[k] / (3.0 * region_px[k]) : 0.0;
+      line["results"][std::string("psnr_") + region_names[k]] =
+          mse > 0 ? 10.0 * std::log10(1.0 / mse) : 0.0;
+      line["results"][std::string("pixel_share_") + region_names[k]] =
+          static_cast<double>(region_px[k]) / (region_px[0] + region_px[1] + region_px[2]);
+    }
+    const fs::path grid_path = fs::path(o.out) / "fidelity_grid.png";
+    WriteImage(grid_path.string(), MakeGrid(grid, 6, 2, 1.0f));
+    LogInfo("fidelity grid (teacher | student | 2 |error|, first camera of each seed): %s",
+            grid_path.string().c_str());
     line["num_views"] = n;
     line["resolution"] = o.metric_res;
     line["total_time"] = timer.Seconds();

@@ -170,4 +170,31 @@ double LabelIou(const LabelImage& a, const LabelImage& b, int label) {
   return uni == 0 ? std::numeric_limits<double>::quiet_NaN() : static_cast<double>(inter) / uni;
 }
 
+RegionError SquaredErrorByLabel(const Image& a, const Image& b, const LabelImage& labels,
+                                int num_labels) {
+  RequireSameShape(a, b, "SquaredErrorByLabel");
+  if (labels.width != a.width || labels.height != a.height) {
+    throw Error("SquaredErrorByLabel: the label image is " + std::to_string(labels.width) + "x" +
+                std::to_string(labels.height) + ", the images " + std::to_string(a.width) + "x" +
+                std::to_string(a.height));
+  }
+  if (num_labels < 1) throw Error("SquaredErrorByLabel: num_labels must be >= 1");
+  RegionError r;
+  r.squared_error.assign(num_labels, 0.0);
+  r.pixels.assign(num_labels, 0);
+  const int c = a.channels;
+  for (size_t p = 0; p < labels.data.size(); ++p) {
+    const int label = labels.data[p];
+    if (label >= num_labels) continue;
+    double se = 0.0;
+    for (int k = 0; k < c; ++k) {
+      const double d = static_cast<double>(a.data[p * c + k]) - b.data[p * c + k];
+      se += d * d;
+    }
+    r.squared_error[label] += se;
+    ++r.pixels[label];
+  }
+  return r;
+}
+
 }  // namespace gh

@@ -45,4 +45,13 @@ double MaskIou(const LabelImage& a, const LabelImage& b);
 // IoU of one label between two label images (NaN when the label is in neither).
 double LabelIou(const LabelImage& a, const LabelImage& b, int label);
 
+// Where two images differ: the squared error summed over all channels of the pixels of each label
+// of `labels` (labels 0 .. size-1; pixels of larger labels are not counted), and the pixel counts.
+struct RegionError {
+  std::vector<double> squared_error;  // per label, summed over pixels and channels
+  std::vector<long> pixels;           // per label
+};
+RegionError SquaredErrorByLabel(const Image& a, const Image& b, const LabelImage& labels,
+                                int num_labels);
+
 }  // namespace gh

@@ -107,6 +107,30 @@ TEST(ImageMetrics, PsnrSsimAndIou) {
   EXPECT_TRUE(std::isnan(LabelIou(s1, s2, 5)));
 }
 
+TEST(ImageMetrics, SquaredErrorByLabelSplitsTheTotal) {
+  Image a(4, 2, 3, 0.0f), b(4, 2, 3, 0.0f);
+  LabelImage labels(4, 2);
+  labels.data = {0, 0, 1, 1, 2, 2, 2, 3};  // label 3 is not counted with num_labels 3
+  for (int x = 0; x < 4; ++x) {
+    b.at(0, x, 0) = 0.1f * (x + 1);  // row 0: labels 0, 0, 1, 1
+    b.at(1, x, 2) = 0.5f;            // row 1: labels 2, 2, 2, 3
+  }
+  const RegionError r = SquaredErrorByLabel(a, b, labels, 3);
+  ASSERT_EQ(r.squared_error.size(), 3u);
+  EXPECT_NEAR(r.squared_error[0], 0.01 + 0.04, 1e-6);
+  EXPECT_NEAR(r.squared_error[1], 0.09 + 0.16, 1e-6);
+  EXPECT_NEAR(r.squared_error[2], 3 * 0.25, 1e-6);
+  EXPECT_EQ(r.pixels[0], 2);
+  EXPECT_EQ(r.pixels[1], 2);
+  EXPECT_EQ(r.pixels[2], 3);
+  // With every label counted the regions add up to the whole image's squared error.
+  const RegionError all = SquaredErrorByLabel(a, b, labels, 4);
+  const double total =
+      all.squared_error[0] + all.squared_error[1] + all.squared_error[2] + all.squared_error[3];
+  EXPECT_NEAR(10.0 * std::log10(1.0 / (total / a.data.size())), Psnr(a, b), 1e-4);
+  EXPECT_THROW(SquaredErrorByLabel(a, b, LabelImage(3, 2), 3), Error);
+}
+
 TEST(Features, BuiltinIsNamedApartFromFidAndSeesDifferences) {
   auto ex = MakeBuiltinExtractor();
   EXPECT_EQ(ex->MetricName(), "fd_builtin");
