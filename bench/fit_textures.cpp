@@ -9,6 +9,7 @@
 //                [--torgb-init X] [--texture-bias true|false (default: the profile's)]
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -17,6 +18,7 @@
 #include "base/config.h"
 #include "base/image.h"
 #include "base/log.h"
+#include "geom/mesh_raster.h"
 #include "model/data.h"
 #include "model/generator.h"
 #include "model/losses.h"
@@ -33,11 +35,64 @@ gh::Image ToImage(const torch::Tensor& chw) {
   return image;
 }
 
+// --mode geom: how fast the mapping network and f_geom learn the hair shape of many subjects from
+// the mesh label loss alone (no synthesis, no Gaussians). The last 64 entries are held out.
+int FitGeometry(gh::model::Generator& g, const gh::model::TrainOptions& o, const torch::Tensor& zs,
+                const torch::Tensor& labels, const torch::Tensor& real_seg, int steps, int batch,
+                double lr, double beta1) {
+  const int64_t n = zs.size(0), held = std::min<int64_t>(64, n / 4), train_n = n - held;
+  std::vector<torch::Tensor> params;
+  for (auto& p : g->mapping->parameters()) params.push_back(p);
+  for (auto& p : g->geom_hidden->parameters()) params.push_back(p);
+  for (auto& p : g->geom_out->parameters()) params.push_back(p);
+  torch::optim::Adam opt(params, torch::optim::AdamOptions(lr).betas({beta1, o.adam_beta2}));
+  auto mesh_l1 = [&](const torch::Tensor& idx) {
+    auto z = zs.index_select(0, idx), c = labels.index_select(0, idx);
+    auto [w_hair, w_face] = g->Map(z, c, 1.0);
+    auto theta = g->geom_out->forward(g->geom_hidden->forward(w_hair)) * g->theta_scale;
+    auto [world_from_cam, k_norm] = gh::model::SplitCameraLabels(c);
+    const int64_t b = idx.size(0);
+    std::vector<gh::LabelMesh> meshes;
+    meshes.push_back(
+        {g->face_vertices.unsqueeze(0).expand({b, -1, -1}).contiguous(), g->face_faces, 1.0f});
+    meshes.push_back({g->HairVertices(theta), g->hair_faces, 2.0f});
+    auto rendered = gh::RenderMeshLabels(meshes, world_from_cam, k_norm, o.image_res, o.image_res);
+    return (rendered - real_seg.index_select(0, idx).to(torch::kFloat)).abs().mean();
+  };
+  auto held_out = [&]() {
+    torch::NoGradGuard no_grad;
+    return mesh_l1(torch::arange(train_n, n)).item<double>();
+  };
+  std::printf(
+      "fit_textures: mode geom, %lld training entries, %lld held out, batch %d, lr %g, "
+      "beta1 %g, %d steps\n",
+      static_cast<long long>(train_n), static_cast<long long>(held), batch, lr, beta1, steps);
+  std::printf("step    0  held-out mesh label L1 %.4f\n", held_out());
+  gh::Timer timer;
+  double running = 0;
+  int count = 0;
+  for (int step = 1; step <= steps; ++step) {
+    auto idx = torch::randint(train_n, {batch}, torch::kLong);
+    auto loss = mesh_l1(idx);
+    opt.zero_grad();
+    loss.backward();
+    opt.step();
+    running += loss.item<double>(), ++count;
+    if (step % 250 == 0 || step == steps) {
+      std::printf("step %4d  train mesh label L1 %.4f  held-out %.4f  %.3f s/step\n", step,
+                  running / count, held_out(), timer.Seconds() / step);
+      std::fflush(stdout);
+      running = 0, count = 0;
+    }
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string data, templates, pca, profile, mode = "free", out = "fit";
-  int steps = 300, threads = 2;
+  int steps = 300, threads = 2, entries = 0, batch = 8;
   double lr = -1.0, beta1 = -1.0, torgb_init = -1.0;
   int texture_bias = -1;  // -1: as the profile says
   for (int i = 1; i + 1 < argc; i += 2) {
@@ -50,17 +105,19 @@ int main(int argc, char** argv) {
     if (key == "--out") out = value;
     if (key == "--steps") steps = std::atoi(value.c_str());
     if (key == "--threads") threads = std::atoi(value.c_str());
+    if (key == "--entries") entries = std::atoi(value.c_str());
+    if (key == "--batch") batch = std::atoi(value.c_str());
     if (key == "--lr") lr = std::atof(value.c_str());
     if (key == "--beta1") beta1 = std::atof(value.c_str());
     if (key == "--torgb-init") torgb_init = std::atof(value.c_str());
     if (key == "--texture-bias") texture_bias = value == "true" ? 1 : 0;
   }
   if (data.empty() || templates.empty() || pca.empty() || profile.empty() ||
-      (mode != "free" && mode != "net")) {
+      (mode != "free" && mode != "net" && mode != "geom")) {
     std::fprintf(stderr,
                  "usage: fit_textures --data DIR --templates DIR --pca DIR --profile JSON "
                  "[--mode free|net] [--steps N] [--lr L] [--beta1 B] [--out PREFIX] "
-                 "[--torgb-init X] [--texture-bias true|false]\n");
+                 "[--torgb-init X] [--texture-bias true|false] [--entries N] [--batch B]\n");
     return 2;
   }
   try {
@@ -71,7 +128,8 @@ int main(int argc, char** argv) {
     if (lr < 0) lr = mode == "free" ? 0.01 : o.g_lr;
     if (beta1 < 0) beta1 = mode == "free" ? 0.9 : o.adam_beta1;
     const gh::Dataset dataset = gh::ReadDataset(data);
-    const int n = static_cast<int>(dataset.entries.size());
+    const int n = entries > 0 ? std::min<int>(entries, dataset.entries.size())
+                              : static_cast<int>(dataset.entries.size());
     std::vector<torch::Tensor> rgb(n), mask(n), seg(n), z(n), label(n);
     for (int e = 0; e < n; ++e) {
       gh::model::LoadEntry(dataset, e, o.image_res, &rgb[e], &mask[e], &seg[e]);
@@ -91,9 +149,12 @@ int main(int argc, char** argv) {
     if (texture_bias >= 0) config.texture_bias = texture_bias == 1;
     gh::model::Generator g(config,
                            gh::model::LoadGeneratorAssets(templates, pca, config.texture_res));
+    if (mode == "geom") return FitGeometry(g, o, zs, labels, real_seg, steps, batch, lr, beta1);
     const int t = config.texture_res;
     auto face_tex = torch::zeros({1, gh::model::kTextureChannels, t, t}, torch::requires_grad());
     auto hair_tex = torch::zeros({1, gh::model::kTextureChannels, t, t}, torch::requires_grad());
+    // Free theta in f_geom's unit (standard deviations of the PCA coefficients), so that one
+    // learning rate suits the textures and the hair shape, as in training.
     auto theta = torch::zeros({1, g->config().pca_components}, torch::requires_grad());
     std::vector<torch::Tensor> params;
     if (mode == "free") {
@@ -117,7 +178,7 @@ int main(int argc, char** argv) {
       gh::model::GeneratorOutput gen;
       if (mode == "free") {
         gen = g->FromTextures(face_tex.expand({n, -1, -1, -1}), hair_tex.expand({n, -1, -1, -1}),
-                              theta.expand({n, -1}));
+                              (theta * g->theta_scale).expand({n, -1}));
       } else {
         gh::model::SynthesisControl control;
         control.noise_mode = gh::model::NoiseMode::kConst;
@@ -130,9 +191,13 @@ int main(int argc, char** argv) {
       const torch::Tensor& l1 = terms.at("rgb");
       if (step % 25 == 0 || step == steps) {
         const double psnr = gh::model::Psnr(r.rgb.detach(), real_rgb).mean().item<double>();
-        std::printf("step %4d  rgb L1 %.4f  PSNR %.2f  loss %.4f  %.2f s/step\n", step,
-                    l1.item<double>(), psnr, loss.item<double>(),
-                    step ? timer.Seconds() / step : 0.0);
+        const double iou =
+            gh::model::MaskIou(r.mask.detach() > 0.5, real_mask > 0.5).mean().item<double>();
+        std::printf(
+            "step %4d  rgb L1 %.4f  PSNR %.2f  mask IoU %.3f  mesh label L1 %.4f  loss %.4f  "
+            "%.2f s/step\n",
+            step, l1.item<double>(), psnr, iou, terms.at("seg_mesh").item<double>(),
+            loss.item<double>(), step ? timer.Seconds() / step : 0.0);
         std::fflush(stdout);
       }
       if (step == steps) break;
