@@ -241,8 +241,22 @@ TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
     EXPECT_GT(fd["results"][key].get<double>(), 0.0);
   }
   EXPECT_EQ(fd["num_gen"], 4);  // the data set has 2 x 2 images
-  const std::string fidelity = ReadText(run / "metric-fidelity.jsonl");
-  EXPECT_NE(fidelity.find("\"ssim\""), std::string::npos);
+  const std::string fidelity_text = ReadText(run / "metric-fidelity.jsonl");
+  const Json fidelity = Json::parse(fidelity_text.substr(0, fidelity_text.find('\n')))["results"];
+  EXPECT_TRUE(fidelity.contains("ssim"));
+  // The regions split the squared error: their shares add up to 1.
+  double share = 0;
+  for (const char* region : {"background", "face", "hair"}) {
+    const double s = fidelity.at(std::string("error_share_") + region).get<double>();
+    EXPECT_GE(s, 0.0);
+    share += s;
+    EXPECT_TRUE(std::isfinite(fidelity.at(std::string("psnr_") + region).get<double>()));
+  }
+  EXPECT_NEAR(share, 1.0, 1e-9);
+  // Teacher | student | error for each of the 2 held-out seeds: a 6 x 2 grid of 32 px cells.
+  const Image grid = ReadImage((fs::path(o.out) / "fidelity_grid.png").string());
+  EXPECT_EQ(grid.width, 6 * 32 + 7 * 2);
+  EXPECT_EQ(grid.height, 32 + 2 * 2);
   const std::string id = ReadText(run / "metric-id.jsonl");
   EXPECT_NE(id.find("no --id-net given"), std::string::npos);
 }
