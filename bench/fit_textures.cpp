@@ -3,10 +3,12 @@
 // parameters (--mode free: the renderer, the templates and the activations alone) or through the
 // synthesis network of a training profile (--mode net: everything train's generator step has but
 // the discriminator). Same loss terms and weights as train without the adversarial one. Prints the
-// RGB L1 per step and writes the teacher and the fit side by side for every entry.
+// RGB L1 per step and writes the teacher and the fit side by side for every entry. --mode geom
+// trains only the mapping network and f_geom on the mesh label loss (see FitGeometry).
 //   fit_textures --data DIR --templates DIR --pca DIR --profile configs/train/cpu.json
-//                [--mode free|net] [--steps 300] [--lr L] [--beta1 B] [--out PREFIX]
+//                [--mode free|net|geom] [--steps 300] [--lr L] [--beta1 B] [--out PREFIX]
 //                [--torgb-init X] [--texture-bias true|false (default: the profile's)]
+//                [--entries N (first N of the data set)] [--batch B (geom mode, default 8)]
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -116,7 +118,7 @@ int main(int argc, char** argv) {
       (mode != "free" && mode != "net" && mode != "geom")) {
     std::fprintf(stderr,
                  "usage: fit_textures --data DIR --templates DIR --pca DIR --profile JSON "
-                 "[--mode free|net] [--steps N] [--lr L] [--beta1 B] [--out PREFIX] "
+                 "[--mode free|net|geom] [--steps N] [--lr L] [--beta1 B] [--out PREFIX] "
                  "[--torgb-init X] [--texture-bias true|false] [--entries N] [--batch B]\n");
     return 2;
   }
