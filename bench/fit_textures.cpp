@@ -20,7 +20,6 @@
 #include "base/config.h"
 #include "base/image.h"
 #include "base/log.h"
-#include "geom/mesh_raster.h"
 #include "model/data.h"
 #include "model/generator.h"
 #include "model/losses.h"
@@ -51,14 +50,9 @@ int FitGeometry(gh::model::Generator& g, const gh::model::TrainOptions& o, const
   auto mesh_l1 = [&](const torch::Tensor& idx) {
     auto z = zs.index_select(0, idx), c = labels.index_select(0, idx);
     auto [w_hair, w_face] = g->Map(z, c, 1.0);
-    auto theta = g->geom_out->forward(g->geom_hidden->forward(w_hair)) * g->theta_scale;
     auto [world_from_cam, k_norm] = gh::model::SplitCameraLabels(c);
-    const int64_t b = idx.size(0);
-    std::vector<gh::LabelMesh> meshes;
-    meshes.push_back(
-        {g->face_vertices.unsqueeze(0).expand({b, -1, -1}).contiguous(), g->face_faces, 1.0f});
-    meshes.push_back({g->HairVertices(theta), g->hair_faces, 2.0f});
-    auto rendered = gh::RenderMeshLabels(meshes, world_from_cam, k_norm, o.image_res, o.image_res);
+    auto rendered = gh::model::RenderHeadMeshLabels(g, g->HairVertices(g->Theta(w_hair)),
+                                                    world_from_cam, k_norm, o.image_res);
     return (rendered - real_seg.index_select(0, idx).to(torch::kFloat)).abs().mean();
   };
   auto held_out = [&]() {

@@ -307,10 +307,14 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
   return g;
 }
 
+torch::Tensor GeneratorImpl::Theta(const torch::Tensor& w_hair) {
+  return geom_out->forward(geom_hidden->forward(w_hair)) * theta_scale;
+}
+
 GeneratorOutput GeneratorImpl::Synthesize(const torch::Tensor& w_hair, const torch::Tensor& w_face,
                                           const SynthesisControl& control) {
   const int64_t batch = w_hair.size(0);
-  auto theta = geom_out->forward(geom_hidden->forward(w_hair)) * theta_scale;
+  auto theta = Theta(w_hair);
   auto hair_cond = w_face;
   if (control.drop_face.defined()) {
     hair_cond = torch::where(control.drop_face.view({batch, 1}), torch::zeros_like(w_face), w_face);
@@ -383,13 +387,21 @@ RenderedBatch RenderGenerated(const Generator& generator, const GeneratorOutput&
   r.depth = render.depth.unsqueeze(1);
   r.uv = (features.index({Slice(), Slice(6, 8)}) - (1.0 - r.mask)) / r.mask.clamp_min(0.05);
   if (mesh_labels) {
-    std::vector<LabelMesh> meshes;
-    meshes.push_back({generator->face_vertices.unsqueeze(0).expand({batch, -1, -1}).contiguous(),
-                      generator->face_faces, 1.0f});
-    meshes.push_back({out.hair_vertices, generator->hair_faces, 2.0f});
-    r.mesh_labels = RenderMeshLabels(meshes, world_from_cam, k_norm, resolution, resolution);
+    r.mesh_labels =
+        RenderHeadMeshLabels(generator, out.hair_vertices, world_from_cam, k_norm, resolution);
   }
   return r;
+}
+
+torch::Tensor RenderHeadMeshLabels(const Generator& generator, const torch::Tensor& hair_vertices,
+                                   const torch::Tensor& world_from_cam, const torch::Tensor& k_norm,
+                                   int resolution) {
+  const int64_t batch = hair_vertices.size(0);
+  std::vector<LabelMesh> meshes;
+  meshes.push_back({generator->face_vertices.unsqueeze(0).expand({batch, -1, -1}).contiguous(),
+                    generator->face_faces, 1.0f});
+  meshes.push_back({hair_vertices, generator->hair_faces, 2.0f});
+  return RenderMeshLabels(meshes, world_from_cam, k_norm, resolution, resolution);
 }
 
 }  // namespace gh::model

@@ -134,6 +134,8 @@ class GeneratorImpl : public torch::nn::Module {
                                const torch::Tensor& theta);
   // theta -> hair vertices [B, V, 3] (differentiable).
   torch::Tensor HairVertices(const torch::Tensor& theta) const;
+  // f_geom: w_hair [B, w_dim] -> blend shape coefficients theta [B, K].
+  torch::Tensor Theta(const torch::Tensor& w_hair);
 
   const GeneratorConfig& config() const { return config_; }
 
@@ -181,6 +183,11 @@ struct RenderedBatch {
 RenderedBatch RenderGenerated(const Generator& generator, const GeneratorOutput& out,
                               const torch::Tensor& world_from_cam, const torch::Tensor& k_norm,
                               int resolution, bool mesh_labels);
+// The label render of the face template (label 1) and the hair mesh (label 2) [B,H,W], the
+// target of the mesh segmentation loss; hair_vertices [B, V, 3].
+torch::Tensor RenderHeadMeshLabels(const Generator& generator, const torch::Tensor& hair_vertices,
+                                   const torch::Tensor& world_from_cam, const torch::Tensor& k_norm,
+                                   int resolution);
 
 // Quaternion helpers (w x y z), batched over leading dimensions.
 torch::Tensor QuatMultiply(const torch::Tensor& a, const torch::Tensor& b);
