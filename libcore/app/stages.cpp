@@ -24,6 +24,8 @@ namespace gh {
 namespace {
 
 constexpr const char* kMetricNames[] = {"fid", "fid_swap", "fidelity", "id"};
+// Fewest pixels a face or hair region needs for its mean colour to count in the fidelity metric.
+constexpr long kMinRegionPixels = 16;
 
 std::vector<std::string> SplitList(const std::string& text) {
   std::vector<std::string> items;
@@ -273,6 +275,10 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
     double region_se[3] = {0, 0, 0};
     long region_px[3] = {0, 0, 0};
     std::vector<Image> grid;  // per held-out seed (first 8): teacher, student, |error| x 2
+    // Does the student draw what the latent decides? Per view, the mean colour of the face and
+    // hair regions (each image's own segmentation) and the hair's share of the image.
+    std::vector<std::vector<double>> colour_teacher[3], colour_student[3];
+    std::vector<double> hair_area_teacher, hair_area_student;
     Progress progress("fidelity", static_cast<long>(seeds.size()));
     for (uint32_t seed : seeds) {
       std::vector<Camera> cams;
@@ -302,6 +308,18 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
           grid.push_back(t.rgb);
           grid.push_back(v.rgb);
           grid.push_back(err);
+        }
+        for (int label : {1, 2}) {
+          const RegionColour ct = MeanColourOfLabel(t.rgb, t.seg, label);
+          const RegionColour cs = MeanColourOfLabel(v.rgb, v.seg, label);
+          if (ct.pixels >= kMinRegionPixels && cs.pixels >= kMinRegionPixels) {
+            colour_teacher[label].push_back(ct.mean);
+            colour_student[label].push_back(cs.mean);
+          }
+          if (label == 2) {
+            hair_area_teacher.push_back(static_cast<double>(ct.pixels) / t.seg.data.size());
+            hair_area_student.push_back(static_cast<double>(cs.pixels) / v.seg.data.size());
+          }
         }
         ssim += Ssim(v.rgb, t.rgb);
         iou += MaskIou(mask, t.mask);
@@ -335,6 +353,39 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
       line["results"][std::string("pixel_share_") + region_names[k]] =
           static_cast<double>(region_px[k]) / (region_px[0] + region_px[1] + region_px[2]);
     }
+    // Colour error of each region's mean against the spread of the teacher's means (the error of
+    // always drawing the average colour), and the correlation of the hair's brightness and area.
+    auto distance = [](const std::vector<double>& a, const std::vector<double>& b) {
+      double d = 0;
+      for (size_t k = 0; k < a.size(); ++k) d += (a[k] - b[k]) * (a[k] - b[k]);
+      return std::sqrt(d);
+    };
+    auto luma = [](const std::vector<double>& c) {
+      return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+    };
+    for (int label : {1, 2}) {
+      const auto& ct = colour_teacher[label];
+      const auto& cs = colour_student[label];
+      const std::string name = label == 1 ? "face" : "hair";
+      if (ct.empty()) continue;
+      std::vector<double> average(ct[0].size(), 0.0);
+      for (const auto& c : ct)
+        for (size_t k = 0; k < c.size(); ++k) average[k] += c[k] / ct.size();
+      double error = 0, spread = 0;
+      std::vector<double> luma_t, luma_s;
+      for (size_t i = 0; i < ct.size(); ++i) {
+        error += distance(cs[i], ct[i]) / ct.size();
+        spread += distance(average, ct[i]) / ct.size();
+        luma_t.push_back(luma(ct[i]));
+        luma_s.push_back(luma(cs[i]));
+      }
+      line["results"][name + "_colour_error"] = error;
+      line["results"][name + "_colour_spread"] = spread;
+      const double r = Correlation(luma_t, luma_s);
+      line["results"][name + "_luma_corr"] = std::isnan(r) ? Json(nullptr) : Json(r);
+    }
+    const double area_r = Correlation(hair_area_teacher, hair_area_student);
+    line["results"]["hair_area_corr"] = std::isnan(area_r) ? Json(nullptr) : Json(area_r);
     const fs::path grid_path = fs::path(o.out) / "fidelity_grid.png";
     WriteImage(grid_path.string(), MakeGrid(grid, 6, 2, 1.0f));
     LogInfo("fidelity grid (teacher | student | 2 |error|, first camera of each seed): %s",

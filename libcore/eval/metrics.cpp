@@ -197,4 +197,41 @@ RegionError SquaredErrorByLabel(const Image& a, const Image& b, const LabelImage
   return r;
 }
 
+RegionColour MeanColourOfLabel(const Image& image, const LabelImage& labels, int label) {
+  if (labels.width != image.width || labels.height != image.height) {
+    throw Error("MeanColourOfLabel: the label image is " + std::to_string(labels.width) + "x" +
+                std::to_string(labels.height) + ", the image " + std::to_string(image.width) + "x" +
+                std::to_string(image.height));
+  }
+  RegionColour r;
+  std::vector<double> sum(image.channels, 0.0);
+  for (size_t p = 0; p < labels.data.size(); ++p) {
+    if (labels.data[p] != label) continue;
+    for (int k = 0; k < image.channels; ++k) sum[k] += image.data[p * image.channels + k];
+    ++r.pixels;
+  }
+  if (r.pixels > 0) {
+    for (double& v : sum) v /= static_cast<double>(r.pixels);
+    r.mean = sum;
+  }
+  return r;
+}
+
+double Correlation(const std::vector<double>& a, const std::vector<double>& b) {
+  if (a.size() != b.size()) throw Error("Correlation: the series have different lengths");
+  const size_t n = a.size();
+  if (n < 2) return std::numeric_limits<double>::quiet_NaN();
+  double ma = 0, mb = 0;
+  for (size_t i = 0; i < n; ++i) ma += a[i], mb += b[i];
+  ma /= n, mb /= n;
+  double sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < n; ++i) {
+    sab += (a[i] - ma) * (b[i] - mb);
+    saa += (a[i] - ma) * (a[i] - ma);
+    sbb += (b[i] - mb) * (b[i] - mb);
+  }
+  if (saa <= 0 || sbb <= 0) return std::numeric_limits<double>::quiet_NaN();
+  return sab / std::sqrt(saa * sbb);
+}
+
 }  // namespace gh

@@ -54,4 +54,15 @@ struct RegionError {
 RegionError SquaredErrorByLabel(const Image& a, const Image& b, const LabelImage& labels,
                                 int num_labels);
 
+// Mean colour (per channel) of the pixels of `image` whose label is `label`, and their count
+// (an empty vector when there are none): what a region looks like on average, e.g. the hair colour.
+struct RegionColour {
+  std::vector<double> mean;  // per channel; empty when pixels == 0
+  long pixels = 0;
+};
+RegionColour MeanColourOfLabel(const Image& image, const LabelImage& labels, int label);
+
+// Pearson correlation of two equally long series (NaN when either is constant or n < 2).
+double Correlation(const std::vector<double>& a, const std::vector<double>& b);
+
 }  // namespace gh

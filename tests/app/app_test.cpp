@@ -253,6 +253,15 @@ TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
     EXPECT_TRUE(std::isfinite(fidelity.at(std::string("psnr_") + region).get<double>()));
   }
   EXPECT_NEAR(share, 1.0, 1e-9);
+  // Region colours: errors and spreads are distances between RGB means (at most sqrt(3)).
+  for (const char* key :
+       {"face_colour_error", "face_colour_spread", "hair_colour_error", "hair_colour_spread"}) {
+    if (!fidelity.contains(key)) continue;  // no view had enough pixels of that region
+    const double v = fidelity.at(key).get<double>();
+    EXPECT_GE(v, 0.0) << key;
+    EXPECT_LE(v, std::sqrt(3.0)) << key;
+  }
+  EXPECT_TRUE(fidelity.contains("hair_area_corr"));
   // Teacher | student | error for each of the 2 held-out seeds: a 6 x 2 grid of 32 px cells.
   const Image grid = ReadImage((fs::path(o.out) / "fidelity_grid.png").string());
   EXPECT_EQ(grid.width, 6 * 32 + 7 * 2);

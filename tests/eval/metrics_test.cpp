@@ -131,6 +131,31 @@ TEST(ImageMetrics, SquaredErrorByLabelSplitsTheTotal) {
   EXPECT_THROW(SquaredErrorByLabel(a, b, LabelImage(3, 2), 3), Error);
 }
 
+TEST(ImageMetrics, MeanColourOfLabelAveragesOnlyThatLabel) {
+  Image image(3, 1, 3, 0.0f);
+  LabelImage labels(3, 1);
+  labels.data = {2, 1, 2};
+  image.at(0, 0, 0) = 0.2f, image.at(0, 2, 0) = 0.6f, image.at(0, 1, 1) = 1.0f;
+  const RegionColour hair = MeanColourOfLabel(image, labels, 2);
+  ASSERT_EQ(hair.pixels, 2);
+  ASSERT_EQ(hair.mean.size(), 3u);
+  EXPECT_NEAR(hair.mean[0], 0.4, 1e-6);
+  EXPECT_NEAR(hair.mean[1], 0.0, 1e-12);  // the face pixel's green is not counted
+  const RegionColour none = MeanColourOfLabel(image, labels, 0);
+  EXPECT_EQ(none.pixels, 0);
+  EXPECT_TRUE(none.mean.empty());
+  EXPECT_THROW(MeanColourOfLabel(image, LabelImage(2, 1), 2), Error);
+}
+
+TEST(ImageMetrics, CorrelationOfSeries) {
+  EXPECT_NEAR(Correlation({1, 2, 3}, {2, 4, 6}), 1.0, 1e-12);
+  EXPECT_NEAR(Correlation({1, 2, 3}, {3, 2, 1}), -1.0, 1e-12);
+  EXPECT_NEAR(Correlation({1, 2, 3, 4}, {1, -1, -1, 1}), 0.0, 1e-12);
+  EXPECT_TRUE(std::isnan(Correlation({1, 1, 1}, {1, 2, 3})));
+  EXPECT_TRUE(std::isnan(Correlation({1}, {1})));
+  EXPECT_THROW(Correlation({1, 2}, {1}), Error);
+}
+
 TEST(Features, BuiltinIsNamedApartFromFidAndSeesDifferences) {
   auto ex = MakeBuiltinExtractor();
   EXPECT_EQ(ex->MetricName(), "fd_builtin");
