@@ -216,6 +216,8 @@ void GeneratorImpl::Build() {
   GH_CHECK_OPTION(c.opacity_init > 0.0 && c.opacity_init < 1.0, "opacity_init",
                   "must lie in (0, 1)");
   GH_CHECK_OPTION(c.scale_init_spacing > 0.0, "scale_init_spacing", "must be positive");
+  GH_CHECK_OPTION(c.scale_init_normal_ratio > 0.0 && c.scale_init_normal_ratio <= 1.0,
+                  "scale_init_normal_ratio", "must lie in (0, 1]");
   GH_CHECK_OPTION(c.torgb_init > 0.0, "torgb_init", "must be positive");
   GH_CHECK_OPTION(c.pca_components > 0, "pca", "has no components");
   mapping = register_module("mapping", MappingNetwork(c.z_dim, kCameraLabelDim, c.w_dim, 2,
@@ -297,8 +299,14 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
   g.quats = QuatMultiply(frame_quats.expand({batch, n, 4}), local);
   // Scales bounded by the cap (sigmoid), log-linear in the raw value far below it.
   const double cap = config_.scale_cap_mm;
-  auto scale_mm =
-      cap * torch::sigmoid(raw.index({"...", Slice(7, 10)}) + scale_logit.view({1, n, 1}));
+  // The initial logit per axis; the frame's third axis is the normal (SurfaceFrameQuats), whose
+  // initial scale is scale_init_normal_ratio times the tangent one.
+  auto init_logit = scale_logit.view({1, n, 1});
+  if (config_.scale_init_normal_ratio != 1.0) {
+    auto normal = torch::logit(config_.scale_init_normal_ratio * torch::sigmoid(scale_logit));
+    init_logit = torch::stack({scale_logit, scale_logit, normal}, -1).unsqueeze(0);
+  }
+  auto scale_mm = cap * torch::sigmoid(raw.index({"...", Slice(7, 10)}) + init_logit);
   g.scales = scale_mm * kWorldUnitsPerMm;
   g.rgb = (0.5 + 0.5 * (1.002 * torch::tanh(raw.index({"...", Slice(10, 13)})) - 0.001))
               .clamp(0.0, 1.0);

@@ -37,7 +37,10 @@ struct GeneratorConfig {
   double scale_cap_mm = 10.0;          // mm, largest scale the activation can produce
   double scale_init_mm = 0.0;          // mm, initial scale; 0 = scale_init_spacing x local spacing
   double scale_init_spacing = 0.7;     // initial scale per texel spacing (0.7 leaves no gaps)
-  double opacity_init = 0.5;           // initial opacity of every Gaussian
+  // Initial scale along the surface normal per initial tangent scale: below 1 the Gaussians start
+  // as discs on the surface, so that seen edge-on at a silhouette they do not reach past it.
+  double scale_init_normal_ratio = 1.0;
+  double opacity_init = 0.5;  // initial opacity of every Gaussian
   // Initial ToRGB weights of both synthesis networks relative to StyleGAN's N(0, 1): small raw
   // textures start every Gaussian at its initial scale, opacity and grey, with no saturated
   // tanh / sigmoid activations and no random tiny or huge Gaussians.
@@ -52,8 +55,8 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(
     GeneratorConfig, z_dim, w_dim, mapping_layers, mapping_lr_mult, geom_layers, texture_res,
     channel_base, channel_max, use_noise, texture_bias, attention_tokens, attention_heads,
     face_offset_clamp_mm, hair_offset_clamp_mm, scale_cap_mm, scale_init_mm, scale_init_spacing,
-    opacity_init, torgb_init, face_scale_init_mm, hair_scale_init_mm, face_vertices, face_faces,
-    face_texels, hair_vertices, hair_faces, hair_texels, pca_components)
+    scale_init_normal_ratio, opacity_init, torgb_init, face_scale_init_mm, hair_scale_init_mm,
+    face_vertices, face_faces, face_texels, hair_vertices, hair_faces, hair_texels, pca_components)
 
 // The linear hair model M(theta) = mean + sum_k theta_k basis_k (basis_k = sigma X_k).
 struct HairBasis {

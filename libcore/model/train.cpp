@@ -37,8 +37,8 @@ constexpr int kSnapshotVersion = 1;
   data, templates, pca, out, profile, deviations, resume, device, threads, seed, w_dim,            \
       mapping_layers, mapping_lr_mult, texture_res, g_channel_base, g_channel_max, use_noise,      \
       texture_bias, attention_tokens, attention_heads, face_offset_clamp_mm, hair_offset_clamp_mm, \
-      scale_cap_mm, scale_init_mm, image_res, d_channel_base, d_channel_max, d_cmap_dim,           \
-      d_mapping_layers, mbstd_group, batch, total_kimg, g_lr
+      scale_cap_mm, scale_init_mm, scale_init_normal_ratio, image_res, d_channel_base,             \
+      d_channel_max, d_cmap_dim, d_mapping_layers, mbstd_group, batch, total_kimg, g_lr
 #define GH_TRAIN_OPTION_FIELDS_B                                                                 \
   d_lr, adam_beta1, adam_beta2, r1_gamma, r1_interval, ema_kimg, ema_rampup, blur_init_sigma,    \
       blur_fade_kimg, gpc_prob, gpc_ramp_kimg, face_drop_prob, adversarial, lambda_adv,          \
@@ -90,6 +90,8 @@ void TrainOptions::Check() const {
   GH_CHECK_OPTION(scale_cap_mm > 0, "scale_cap_mm", "must be positive");
   GH_CHECK_OPTION(scale_init_mm >= 0 && scale_init_mm < scale_cap_mm, "scale_init_mm",
                   "must lie in [0, scale_cap_mm)");
+  GH_CHECK_OPTION(scale_init_normal_ratio > 0 && scale_init_normal_ratio <= 1,
+                  "scale_init_normal_ratio", "must lie in (0, 1]");
   GH_CHECK_OPTION(d_cmap_dim >= 1 && d_mapping_layers >= 1, "d_cmap_dim",
                   "and d_mapping_layers must be positive");
   GH_CHECK_OPTION(mbstd_group >= 1, "mbstd_group", "must be at least 1");
@@ -142,6 +144,7 @@ GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& o) {
   c.hair_offset_clamp_mm = o.hair_offset_clamp_mm;
   c.scale_cap_mm = o.scale_cap_mm;
   c.scale_init_mm = o.scale_init_mm;
+  c.scale_init_normal_ratio = o.scale_init_normal_ratio;
   return c;
 }
 

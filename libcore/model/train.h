@@ -42,7 +42,8 @@ struct TrainOptions {
   double face_offset_clamp_mm = 40.0;  // mm, bound of the face Gaussians' offsets
   double hair_offset_clamp_mm = 20.0;  // mm, bound of the hair Gaussians' offsets
   double scale_cap_mm = 10.0;          // mm, largest scale the activation produces
-  double scale_init_mm = 0.0;          // mm, initial scale; 0 = 0.6 x the mean texel spacing
+  double scale_init_mm = 0.0;          // mm, initial scale; 0 = 0.7 x the local texel spacing
+  double scale_init_normal_ratio = 1.0;  // initial scale along the surface normal / tangent scale
 
   // Discriminator.
   int image_res = 512;         // pixels per side of rendered and teacher images

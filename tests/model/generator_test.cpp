@@ -83,6 +83,29 @@ TEST_F(GeneratorTest, GaussianAttributesHaveShapesAndRanges) {
   EXPECT_TRUE(torch::allclose(out.face.means[0], points, 1e-5, 1e-6));
 }
 
+TEST(GeneratorScales, NormalRatioThinsOnlyTheNormalAxisAtTheStart) {
+  torch::manual_seed(11);
+  const GeneratorAssets assets = TinyAssets();
+  GeneratorConfig c = TinyConfig();
+  Generator iso(c, assets);
+  c.scale_init_normal_ratio = 0.25;
+  Generator flat(c, assets);
+  const int t = c.texture_res;
+  auto zero = torch::zeros({1, kTextureChannels, t, t});
+  auto theta = torch::zeros({1, iso->config().pca_components});
+  for (bool hair : {false, true}) {
+    const auto a = iso->FromTextures(zero, zero, theta), b = flat->FromTextures(zero, zero, theta);
+    const auto& sa = hair ? a.hair.scales : a.face.scales;
+    const auto& sb = hair ? b.hair.scales : b.face.scales;
+    // Tangent axes unchanged, the normal axis (the frame's third) a quarter of the isotropic one.
+    EXPECT_TRUE(torch::allclose(sb.slice(-1, 0, 2), sa.slice(-1, 0, 2)));
+    EXPECT_TRUE(torch::allclose(sb.select(-1, 2), 0.25 * sa.select(-1, 2), 1e-4, 1e-9));
+    EXPECT_TRUE(torch::allclose(sa.select(-1, 2), sa.select(-1, 0)));
+  }
+  c.scale_init_normal_ratio = 0.0;
+  EXPECT_THROW(Generator(c, assets), Error);
+}
+
 TEST_F(GeneratorTest, OffsetsAreClampedAt40And20Mm) {
   {
     torch::NoGradGuard no_grad;

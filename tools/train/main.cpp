@@ -67,6 +67,8 @@ int main(int argc, char** argv) {
   app.add_option("--g-lr", o.g_lr, "generator Adam learning rate");
   app.add_option("--d-lr", o.d_lr, "discriminator Adam learning rate");
   app.add_option("--mapping-lr-mult", o.mapping_lr_mult, "learning-rate multiplier of the mapping");
+  app.add_option("--scale-init-normal-ratio", o.scale_init_normal_ratio,
+                 "initial Gaussian scale along the surface normal / tangent scale (1 isotropic)");
   app.add_option("--lambda-adv", o.lambda_adv, "weight of the adversarial loss");
   app.add_option("--baseline-subjects", o.baseline_subjects,
                  "teacher subjects averaged per camera for the fidelity baseline");
