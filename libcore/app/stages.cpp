@@ -275,7 +275,7 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
     double region_se[3] = {0, 0, 0};
     // Silhouette errors: pixels the student covers and the teacher does not (spill) and the
     // reverse (miss), as shares of the image, and the student's mask centroid minus the teacher's.
-    double spill = 0, miss = 0, shift_x = 0, shift_y = 0;
+    double spill = 0, miss = 0, shift_x = 0, shift_y = 0, spill_hair = 0;
     long region_px[3] = {0, 0, 0};
     std::vector<Image> grid;  // per held-out seed (first 8): teacher, student, |error| x 2
     // Does the student draw what the latent decides? Per view, the mean colour of the face and
@@ -328,12 +328,13 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
         iou += MaskIou(mask, t.mask);
         {
           double cover[2] = {0, 0}, cx[2] = {0, 0}, cy[2] = {0, 0};
-          long spilled = 0, missed = 0;
+          long spilled = 0, missed = 0, spilled_hair = 0;
           for (int y = 0; y < o.metric_res; ++y) {
             for (int x = 0; x < o.metric_res; ++x) {
               const size_t i = static_cast<size_t>(y) * o.metric_res + x;
               const bool s_in = mask.data[i] > 127, t_in = t.mask.data[i] > 127;
               spilled += s_in && !t_in;
+              spilled_hair += s_in && !t_in && v.seg.data[i] == 2;
               missed += t_in && !s_in;
               for (int k = 0; k < 2; ++k) {
                 if (k == 0 ? s_in : t_in) cover[k] += 1, cx[k] += x + 0.5, cy[k] += y + 0.5;
@@ -342,6 +343,7 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
           }
           spill += static_cast<double>(spilled) / mask.data.size();
           miss += static_cast<double>(missed) / mask.data.size();
+          spill_hair += static_cast<double>(spilled_hair) / mask.data.size();
           if (cover[0] > 0 && cover[1] > 0) {
             shift_x += cx[0] / cover[0] - cx[1] / cover[1];
             shift_y += cy[0] / cover[0] - cy[1] / cover[1];
@@ -415,6 +417,7 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
     LogInfo("fidelity grid (teacher | student | 2 |error|, first camera of each seed): %s",
             grid_path.string().c_str());
     line["results"]["mask_spill_share"] = spill / n;
+    line["results"]["mask_spill_hair_share"] = spill_hair / n;  // spill the student calls hair
     line["results"]["mask_miss_share"] = miss / n;
     line["results"]["mask_shift_x_px"] = shift_x / n;
     line["results"]["mask_shift_y_px"] = shift_y / n;

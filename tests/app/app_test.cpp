@@ -262,6 +262,14 @@ TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
     EXPECT_LE(v, std::sqrt(3.0)) << key;
   }
   EXPECT_TRUE(fidelity.contains("hair_area_corr"));
+  // Silhouette errors are shares of the image; the hair's spill is part of the spill.
+  const double spill = fidelity.at("mask_spill_share").get<double>();
+  EXPECT_GE(spill, 0.0);
+  EXPECT_LE(fidelity.at("mask_spill_hair_share").get<double>(), spill + 1e-12);
+  EXPECT_GE(fidelity.at("mask_spill_hair_share").get<double>(), 0.0);
+  EXPECT_GE(fidelity.at("mask_miss_share").get<double>(), 0.0);
+  EXPECT_LE(spill + fidelity.at("mask_miss_share").get<double>(), 1.0);
+  EXPECT_TRUE(std::isfinite(fidelity.at("mask_shift_x_px").get<double>()));
   // Teacher | student | error for each of the 2 held-out seeds: a 6 x 2 grid of 32 px cells.
   const Image grid = ReadImage((fs::path(o.out) / "fidelity_grid.png").string());
   EXPECT_EQ(grid.width, 6 * 32 + 7 * 2);
