@@ -15,6 +15,7 @@
 #include "base/runrecord.h"
 #include "eval/features.h"
 #include "eval/metrics.h"
+#include "geom/mesh_raster.h"
 #include "model/train.h"
 #include "teacher/dataset.h"
 #include "teacher/teacher.h"
@@ -276,6 +277,9 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
     // Silhouette errors: pixels the student covers and the teacher does not (spill) and the
     // reverse (miss), as shares of the image, and the student's mask centroid minus the teacher's.
     double spill = 0, miss = 0, shift_x = 0, shift_y = 0, spill_hair = 0;
+    // The same spill for the label render of the meshes the Gaussians sit on (face template and
+    // the hair mesh M(theta)): is a fat silhouette the mesh's or the Gaussians' around it?
+    double mesh_spill = 0, mesh_spill_hair = 0;
     long region_px[3] = {0, 0, 0};
     std::vector<Image> grid;  // per held-out seed (first 8): teacher, student, |error| x 2
     // Does the student draw what the latent decides? Per view, the mean colour of the face and
@@ -297,6 +301,11 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
             renderer.generator()->Map(model::LatentsFromSeeds({seed}), LabelsOf({cam}), 1.0);
         auto out = renderer.Synthesize(w_hair, w_face, 1.0);
         const HeadView v = renderer.RenderViews(out, 0, {cam}, o.metric_res, false)[0];
+        const torch::Tensor mesh_labels =
+            model::RenderHeadMeshLabels(renderer.generator(), out.hair_vertices.to(torch::kCPU),
+                                        WorldFromCamTensor({cam}), KNormTensor({cam}),
+                                        o.metric_res)[0]
+                .contiguous();
         const TeacherRender t = teacher.Render(cam, o.metric_res, o.metric_res);
         LabelImage mask(o.metric_res, o.metric_res);
         for (size_t i = 0; i < mask.data.size(); ++i) mask.data[i] = v.seg.data[i] > 0 ? 255 : 0;
@@ -328,13 +337,16 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
         iou += MaskIou(mask, t.mask);
         {
           double cover[2] = {0, 0}, cx[2] = {0, 0}, cy[2] = {0, 0};
-          long spilled = 0, missed = 0, spilled_hair = 0;
+          long spilled = 0, missed = 0, spilled_hair = 0, mesh_spilled = 0, mesh_spilled_hair = 0;
           for (int y = 0; y < o.metric_res; ++y) {
             for (int x = 0; x < o.metric_res; ++x) {
               const size_t i = static_cast<size_t>(y) * o.metric_res + x;
               const bool s_in = mask.data[i] > 127, t_in = t.mask.data[i] > 127;
               spilled += s_in && !t_in;
               spilled_hair += s_in && !t_in && v.seg.data[i] == 2;
+              const float mesh_label = mesh_labels.data_ptr<float>()[i];
+              mesh_spilled += mesh_label > 0.5f && !t_in;
+              mesh_spilled_hair += mesh_label > 1.5f && !t_in;
               missed += t_in && !s_in;
               for (int k = 0; k < 2; ++k) {
                 if (k == 0 ? s_in : t_in) cover[k] += 1, cx[k] += x + 0.5, cy[k] += y + 0.5;
@@ -344,6 +356,8 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
           spill += static_cast<double>(spilled) / mask.data.size();
           miss += static_cast<double>(missed) / mask.data.size();
           spill_hair += static_cast<double>(spilled_hair) / mask.data.size();
+          mesh_spill += static_cast<double>(mesh_spilled) / mask.data.size();
+          mesh_spill_hair += static_cast<double>(mesh_spilled_hair) / mask.data.size();
           if (cover[0] > 0 && cover[1] > 0) {
             shift_x += cx[0] / cover[0] - cx[1] / cover[1];
             shift_y += cy[0] / cover[0] - cy[1] / cover[1];
@@ -419,6 +433,8 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
     line["results"]["mask_spill_share"] = spill / n;
     line["results"]["mask_spill_hair_share"] = spill_hair / n;  // spill the student calls hair
     line["results"]["mask_miss_share"] = miss / n;
+    line["results"]["mesh_spill_share"] = mesh_spill / n;
+    line["results"]["mesh_spill_hair_share"] = mesh_spill_hair / n;
     line["results"]["mask_shift_x_px"] = shift_x / n;
     line["results"]["mask_shift_y_px"] = shift_y / n;
     line["num_views"] = n;

@@ -270,6 +270,9 @@ TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
   EXPECT_GE(fidelity.at("mask_miss_share").get<double>(), 0.0);
   EXPECT_LE(spill + fidelity.at("mask_miss_share").get<double>(), 1.0);
   EXPECT_TRUE(std::isfinite(fidelity.at("mask_shift_x_px").get<double>()));
+  EXPECT_GE(fidelity.at("mesh_spill_share").get<double>(), 0.0);
+  EXPECT_LE(fidelity.at("mesh_spill_hair_share").get<double>(),
+            fidelity.at("mesh_spill_share").get<double>() + 1e-12);
   // Teacher | student | error for each of the 2 held-out seeds: a 6 x 2 grid of 32 px cells.
   const Image grid = ReadImage((fs::path(o.out) / "fidelity_grid.png").string());
   EXPECT_EQ(grid.width, 6 * 32 + 7 * 2);
