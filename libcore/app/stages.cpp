@@ -335,34 +335,14 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
         }
         ssim += Ssim(v.rgb, t.rgb);
         iou += MaskIou(mask, t.mask);
-        {
-          double cover[2] = {0, 0}, cx[2] = {0, 0}, cy[2] = {0, 0};
-          long spilled = 0, missed = 0, spilled_hair = 0, mesh_spilled = 0, mesh_spilled_hair = 0;
-          for (int y = 0; y < o.metric_res; ++y) {
-            for (int x = 0; x < o.metric_res; ++x) {
-              const size_t i = static_cast<size_t>(y) * o.metric_res + x;
-              const bool s_in = mask.data[i] > 127, t_in = t.mask.data[i] > 127;
-              spilled += s_in && !t_in;
-              spilled_hair += s_in && !t_in && v.seg.data[i] == 2;
-              const float mesh_label = mesh_labels.data_ptr<float>()[i];
-              mesh_spilled += mesh_label > 0.5f && !t_in;
-              mesh_spilled_hair += mesh_label > 1.5f && !t_in;
-              missed += t_in && !s_in;
-              for (int k = 0; k < 2; ++k) {
-                if (k == 0 ? s_in : t_in) cover[k] += 1, cx[k] += x + 0.5, cy[k] += y + 0.5;
-              }
-            }
-          }
-          spill += static_cast<double>(spilled) / mask.data.size();
-          miss += static_cast<double>(missed) / mask.data.size();
-          spill_hair += static_cast<double>(spilled_hair) / mask.data.size();
-          mesh_spill += static_cast<double>(mesh_spilled) / mask.data.size();
-          mesh_spill_hair += static_cast<double>(mesh_spilled_hair) / mask.data.size();
-          if (cover[0] > 0 && cover[1] > 0) {
-            shift_x += cx[0] / cover[0] - cx[1] / cover[1];
-            shift_y += cy[0] / cover[0] - cy[1] / cover[1];
-          }
-        }
+        LabelImage mesh_seg(o.metric_res, o.metric_res);
+        for (size_t i = 0; i < mesh_seg.data.size(); ++i)
+          mesh_seg.data[i] = static_cast<uint8_t>(std::lround(mesh_labels.data_ptr<float>()[i]));
+        const SilhouetteError gauss_sil = CompareSilhouettes(v.seg, t.mask);
+        const SilhouetteError mesh_sil = CompareSilhouettes(mesh_seg, t.mask);
+        spill += gauss_sil.spill, spill_hair += gauss_sil.spill_hair, miss += gauss_sil.miss;
+        shift_x += gauss_sil.shift_x_px, shift_y += gauss_sil.shift_y_px;
+        mesh_spill += mesh_sil.spill, mesh_spill_hair += mesh_sil.spill_hair;
         double m = 0;
         int classes = 0;
         for (int label : {1, 2}) {

@@ -217,6 +217,37 @@ RegionColour MeanColourOfLabel(const Image& image, const LabelImage& labels, int
   return r;
 }
 
+SilhouetteError CompareSilhouettes(const LabelImage& student_labels,
+                                   const LabelImage& teacher_mask) {
+  if (student_labels.width != teacher_mask.width || student_labels.height != teacher_mask.height) {
+    throw Error("CompareSilhouettes: the label image is " + std::to_string(student_labels.width) +
+                "x" + std::to_string(student_labels.height) + ", the mask " +
+                std::to_string(teacher_mask.width) + "x" + std::to_string(teacher_mask.height));
+  }
+  double cover[2] = {0, 0}, cx[2] = {0, 0}, cy[2] = {0, 0};
+  long spill = 0, spill_hair = 0, miss = 0;
+  for (int y = 0; y < teacher_mask.height; ++y) {
+    for (int x = 0; x < teacher_mask.width; ++x) {
+      const size_t i = static_cast<size_t>(y) * teacher_mask.width + x;
+      const bool s_in = student_labels.data[i] > 0, t_in = teacher_mask.data[i] > 127;
+      spill += s_in && !t_in;
+      spill_hair += s_in && !t_in && student_labels.data[i] == 2;
+      miss += t_in && !s_in;
+      for (int k = 0; k < 2; ++k) {
+        if (k == 0 ? s_in : t_in) cover[k] += 1, cx[k] += x + 0.5, cy[k] += y + 0.5;
+      }
+    }
+  }
+  const double pixels = static_cast<double>(teacher_mask.data.size());
+  SilhouetteError e;
+  e.spill = spill / pixels, e.spill_hair = spill_hair / pixels, e.miss = miss / pixels;
+  if (cover[0] > 0 && cover[1] > 0) {
+    e.shift_x_px = cx[0] / cover[0] - cx[1] / cover[1];
+    e.shift_y_px = cy[0] / cover[0] - cy[1] / cover[1];
+  }
+  return e;
+}
+
 double Correlation(const std::vector<double>& a, const std::vector<double>& b) {
   if (a.size() != b.size()) throw Error("Correlation: the series have different lengths");
   const size_t n = a.size();

@@ -62,6 +62,18 @@ struct RegionColour {
 };
 RegionColour MeanColourOfLabel(const Image& image, const LabelImage& labels, int label);
 
+// How a student's silhouette (labels > 0) differs from a teacher's mask (pixels > 127), as shares
+// of the image.
+struct SilhouetteError {
+  double spill = 0;       // the student covers, the teacher does not
+  double spill_hair = 0;  // the part of the spill the student labels 2 (hair)
+  double miss = 0;        // the teacher covers, the student does not
+  double shift_x_px = 0;  // student's mask centroid minus the teacher's, pixels (0 if one is empty)
+  double shift_y_px = 0;
+};
+SilhouetteError CompareSilhouettes(const LabelImage& student_labels,
+                                   const LabelImage& teacher_mask);
+
 // Pearson correlation of two equally long series (NaN when either is constant or n < 2).
 double Correlation(const std::vector<double>& a, const std::vector<double>& b);
 

@@ -147,6 +147,22 @@ TEST(ImageMetrics, MeanColourOfLabelAveragesOnlyThatLabel) {
   EXPECT_THROW(MeanColourOfLabel(image, LabelImage(2, 1), 2), Error);
 }
 
+TEST(ImageMetrics, CompareSilhouettesCountsSpillMissAndShift) {
+  // Teacher covers columns 0-1 of a 4x1 image, the student columns 1-3 (column 3 as hair).
+  LabelImage student(4, 1), teacher(4, 1);
+  student.data = {0, 1, 1, 2};
+  teacher.data = {255, 200, 100, 0};  // 100 is below the mask threshold
+  const SilhouetteError e = CompareSilhouettes(student, teacher);
+  EXPECT_NEAR(e.spill, 2.0 / 4, 1e-12);
+  EXPECT_NEAR(e.spill_hair, 1.0 / 4, 1e-12);
+  EXPECT_NEAR(e.miss, 1.0 / 4, 1e-12);
+  EXPECT_NEAR(e.shift_x_px, 2.5 - 1.0, 1e-12);  // centroids 2.5 and 1.0
+  EXPECT_NEAR(e.shift_y_px, 0.0, 1e-12);
+  const SilhouetteError same = CompareSilhouettes(LabelImage(4, 1), LabelImage(4, 1));
+  EXPECT_EQ(same.spill + same.miss + same.shift_x_px, 0.0);
+  EXPECT_THROW(CompareSilhouettes(student, LabelImage(3, 1)), Error);
+}
+
 TEST(ImageMetrics, CorrelationOfSeries) {
   EXPECT_NEAR(Correlation({1, 2, 3}, {2, 4, 6}), 1.0, 1e-12);
   EXPECT_NEAR(Correlation({1, 2, 3}, {3, 2, 1}), -1.0, 1e-12);
