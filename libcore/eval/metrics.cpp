@@ -85,6 +85,13 @@ void RequireSameShape(const LabelImage& a, const LabelImage& b, const char* what
     throw Error(std::string(what) + ": label images differ in size");
   }
 }
+void RequireSameSize(const LabelImage& labels, const Image& image, const char* what) {
+  if (labels.width != image.width || labels.height != image.height) {
+    throw Error(std::string(what) + ": the label image is " + std::to_string(labels.width) + "x" +
+                std::to_string(labels.height) + ", the image " + std::to_string(image.width) + "x" +
+                std::to_string(image.height));
+  }
+}
 }  // namespace
 
 double Psnr(const Image& a, const Image& b) {
@@ -173,11 +180,7 @@ double LabelIou(const LabelImage& a, const LabelImage& b, int label) {
 RegionError SquaredErrorByLabel(const Image& a, const Image& b, const LabelImage& labels,
                                 int num_labels) {
   RequireSameShape(a, b, "SquaredErrorByLabel");
-  if (labels.width != a.width || labels.height != a.height) {
-    throw Error("SquaredErrorByLabel: the label image is " + std::to_string(labels.width) + "x" +
-                std::to_string(labels.height) + ", the images " + std::to_string(a.width) + "x" +
-                std::to_string(a.height));
-  }
+  RequireSameSize(labels, a, "SquaredErrorByLabel");
   if (num_labels < 1) throw Error("SquaredErrorByLabel: num_labels must be >= 1");
   RegionError r;
   r.squared_error.assign(num_labels, 0.0);
@@ -198,11 +201,7 @@ RegionError SquaredErrorByLabel(const Image& a, const Image& b, const LabelImage
 }
 
 RegionColour MeanColourOfLabel(const Image& image, const LabelImage& labels, int label) {
-  if (labels.width != image.width || labels.height != image.height) {
-    throw Error("MeanColourOfLabel: the label image is " + std::to_string(labels.width) + "x" +
-                std::to_string(labels.height) + ", the image " + std::to_string(image.width) + "x" +
-                std::to_string(image.height));
-  }
+  RequireSameSize(labels, image, "MeanColourOfLabel");
   RegionColour r;
   std::vector<double> sum(image.channels, 0.0);
   for (size_t p = 0; p < labels.data.size(); ++p) {
@@ -219,11 +218,7 @@ RegionColour MeanColourOfLabel(const Image& image, const LabelImage& labels, int
 
 SilhouetteError CompareSilhouettes(const LabelImage& student_labels,
                                    const LabelImage& teacher_mask) {
-  if (student_labels.width != teacher_mask.width || student_labels.height != teacher_mask.height) {
-    throw Error("CompareSilhouettes: the label image is " + std::to_string(student_labels.width) +
-                "x" + std::to_string(student_labels.height) + ", the mask " +
-                std::to_string(teacher_mask.width) + "x" + std::to_string(teacher_mask.height));
-  }
+  RequireSameShape(student_labels, teacher_mask, "CompareSilhouettes");
   double cover[2] = {0, 0}, cx[2] = {0, 0}, cy[2] = {0, 0};
   long spill = 0, spill_hair = 0, miss = 0;
   for (int y = 0; y < teacher_mask.height; ++y) {
