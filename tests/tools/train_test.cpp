@@ -28,6 +28,8 @@ TEST(TrainTool, MissingOptionsAndBadValuesExitWithUsage) {
   EXPECT_NE(out.find("data"), std::string::npos) << out;
   EXPECT_EQ(RunTrainTool("--data d --templates t --pca p --out o --batch 0", &out), 2);
   EXPECT_NE(out.find("batch"), std::string::npos) << out;
+  EXPECT_EQ(RunTrainTool("--data d --templates t --pca p --out o --r1-gamma -1", &out), 2);
+  EXPECT_NE(out.find("r1_gamma"), std::string::npos) << out;
   EXPECT_EQ(RunTrainTool("--data d --templates t --pca p --out o --profile no-such-profile", &out),
             2);
   EXPECT_NE(out.find("no-such-profile"), std::string::npos) << out;

@@ -70,6 +70,8 @@ int main(int argc, char** argv) {
   app.add_option("--scale-init-normal-ratio", o.scale_init_normal_ratio,
                  "initial Gaussian scale along the surface normal / tangent scale (1 isotropic)");
   app.add_option("--lambda-adv", o.lambda_adv, "weight of the adversarial loss");
+  app.add_option("--r1-gamma", o.r1_gamma,
+                 "R1 penalty weight on the discriminator (EG3D's --gamma)");
   app.add_option("--baseline-subjects", o.baseline_subjects,
                  "teacher subjects averaged per camera for the fidelity baseline");
   app.add_option("--loader-threads", o.loader_threads, "threads decoding training images");
