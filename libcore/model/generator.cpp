@@ -290,6 +290,8 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
   auto raw = texture.flatten(2).index_select(2, texel_index).permute({0, 2, 1});  // [B,N,14]
   GaussianBatch g;
   auto offset_raw = offset_head->forward(raw.index({"...", Slice(0, 3)}).reshape({-1, 3}));
+  // The paper clamps the absolute value of dp: per component, smoothly (tanh, as GGHead bounds its
+  // offsets), so a diagonal offset may reach sqrt(3) * gamma from the surface.
   g.offsets = offset_clamp_mm * kWorldUnitsPerMm * torch::tanh(offset_raw.view({batch, n, 3}));
   g.means = surface_points + g.offsets;
   // Rotation relative to the surface frame; raw 0 is the frame itself.
