@@ -9,7 +9,8 @@ namespace gh::model {
 torch::Tensor ScaleRangePenalty(const torch::Tensor& scales_world, double scale_min_mm,
                                 double scale_max_mm);
 // Mean over Gaussians of ||dp||_2 in mm. The paper writes a sum; a mean keeps lambda_pos = 0.1
-// meaning the same at 64^2 and 256^2 textures (a sum over 131K Gaussians would outweigh all else).
+// meaning the same at 64^2 and 256^2 textures (summed over the paper profile's 74K Gaussians it
+// would outweigh every other term).
 torch::Tensor OffsetNormMm(const torch::Tensor& offsets_world);
 // Cross-entropy of rendered class probabilities seg [B,3,H,W] against labels [B,H,W] (int64).
 torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tensor& labels);

@@ -79,8 +79,8 @@ torch::Tensor ConvLayerImpl::forward(const torch::Tensor& x) {
   auto y = F::conv2d(
       x, weight * weight_gain_,
       F::Conv2dFuncOptions().padding(kernel_ / 2).bias(has_bias_ ? bias : torch::Tensor()));
-  // Downsampling as convolve-then-2x2-box (not StyleGAN2's [1,3,3,1] FIR before a stride-2 conv):
-  // one full-resolution conv and a box filter, simpler on the CPU, still low-passed.
+  // Downsampling: convolve, then a 2x2 box filter (StyleGAN2 blurs with [1,3,3,1] before a
+  // stride-2 conv instead; both low-pass, the two were not compared here).
   if (down_) y = F::avg_pool2d(y, F::AvgPool2dFuncOptions(2));
   if (lrelu_) y = LReluGain(y);
   return gain_ != 1.0 ? y * gain_ : y;
