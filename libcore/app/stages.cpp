@@ -336,8 +336,9 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
         ssim += Ssim(v.rgb, t.rgb);
         iou += MaskIou(mask, t.mask);
         LabelImage mesh_seg(o.metric_res, o.metric_res);
+        const float* mesh_label = mesh_labels.data_ptr<float>();
         for (size_t i = 0; i < mesh_seg.data.size(); ++i)
-          mesh_seg.data[i] = static_cast<uint8_t>(std::lround(mesh_labels.data_ptr<float>()[i]));
+          mesh_seg.data[i] = static_cast<uint8_t>(std::lround(mesh_label[i]));
         const SilhouetteError gauss_sil = CompareSilhouettes(v.seg, t.mask);
         const SilhouetteError mesh_sil = CompareSilhouettes(mesh_seg, t.mask);
         spill += gauss_sil.spill, spill_hair += gauss_sil.spill_hair, miss += gauss_sil.miss;
