@@ -44,3 +44,12 @@ if(tool_tests)
   add_dependencies(test_tools ${GH_TOOL_TARGETS})
   gtest_discover_tests(test_tools DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900)
 endif()
+
+# The batch-farm scripts on a real one-node Slurm cluster (tests/farm): skipped, with the reason,
+# where the machine cannot run one (exit 77). It uses both cores, so it runs alone.
+add_executable(snapshot_diff ${CMAKE_CURRENT_SOURCE_DIR}/farm/snapshot_diff.cpp)
+target_link_libraries(snapshot_diff PRIVATE ${TORCH_LIBRARIES})
+add_test(NAME farm.SlurmPipeline
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/farm/slurm_pipeline_test.sh ${PROJECT_SOURCE_DIR}
+                 ${PROJECT_BINARY_DIR} $<TARGET_FILE:snapshot_diff>)
+set_tests_properties(farm.SlurmPipeline PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 RUN_SERIAL TRUE)

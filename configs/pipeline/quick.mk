@@ -20,3 +20,14 @@ RENDER_SEEDS := 0-3
 RENDER_RES := 128
 TURNTABLE_FRAMES := 24
 EVAL_SAMPLES := 128
+# Slurm (configs/pipeline/slurm.mk): per-stage requests for a small cluster.
+SLURM_CPUS_templates := 2
+SLURM_CPUS_captures := 2
+SLURM_CPUS_teacher := 2
+SLURM_CPUS_pca := 2
+SLURM_CPUS_train := 2
+SLURM_MEM_train := 4000
+SLURM_TIME_train := 02:00:00
+SLURM_CPUS_render := 2
+SLURM_CPUS_swap := 2
+SLURM_CPUS_evaluate := 2

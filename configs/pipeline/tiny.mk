@@ -19,3 +19,8 @@ RENDER_SEEDS := 0-1
 RENDER_RES := 64
 TURNTABLE_FRAMES := 4
 EVAL_SAMPLES := 8
+# Slurm (configs/pipeline/slurm.mk): fits a one-node cluster of 2 CPUs; train runs 2 ranks.
+SLURM_TASKS_train := 2
+SLURM_MEM_train := 3000
+SLURM_TIME_train := 00:15:00
+SLURM_SIGNAL_train := USR1@30

@@ -280,4 +280,14 @@ TriMesh HeadRenderer::HairMesh(const model::GeneratorOutput& out, int index) con
 
 TriMesh HeadRenderer::FaceMesh() const { return face_template_; }
 
+torch::Tensor CameraLabelsTensor(const std::vector<Camera>& cameras) {
+  torch::Tensor t = torch::empty({static_cast<int64_t>(cameras.size()), 25});
+  auto a = t.accessor<float, 2>();
+  for (size_t i = 0; i < cameras.size(); ++i) {
+    const CameraLabel l = ToLabel(cameras[i]);
+    for (int k = 0; k < 25; ++k) a[i][k] = l[k];
+  }
+  return t;
+}
+
 }  // namespace gh

@@ -66,6 +66,8 @@ class HeadRenderer {
 
 // Parses "0,45,90" (degrees) into numbers; OptionError naming `field` on bad input.
 std::vector<double> ParseNumberList(const std::string& text, const std::string& field);
+// Cameras as the generator's conditioning labels: [B, 25] float32 (conventions.md).
+torch::Tensor CameraLabelsTensor(const std::vector<Camera>& cameras);
 // Resolves a --network argument: a snapshot file, or a run folder (its newest snapshot).
 std::string ResolveSnapshot(const std::string& network);
 

@@ -7,6 +7,7 @@
 #include <random>
 #include <sstream>
 
+#include "app/distribution_metrics.h"
 #include "app/head_renderer.h"
 #include "base/error.h"
 #include "base/fileio.h"
@@ -17,7 +18,6 @@
 #include "eval/metrics.h"
 #include "geom/mesh_raster.h"
 #include "model/train.h"
-#include "teacher/dataset.h"
 #include "teacher/teacher.h"
 
 namespace gh {
@@ -101,101 +101,6 @@ void MaybeEncodeVideo(const fs::path& frames_dir, const fs::path& video) {
 // --- Evaluation
 // -----------------------------------------------------------------------------------
 
-struct RealSet {
-  std::vector<Image> images;
-  std::vector<Camera> cameras;
-};
-
-// The reals of the distribution metrics: a subset of the data set's images, or teacher renders.
-RealSet LoadReals(const RenderOptions& o) {
-  RealSet reals;
-  if (!o.data.empty()) {
-    const Dataset data = ReadDataset(o.data);
-    std::vector<size_t> order(data.entries.size());
-    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-    std::mt19937_64 rng(123);
-    std::shuffle(order.begin(), order.end(), rng);
-    const size_t n = std::min<size_t>(order.size(), o.num_samples);
-    Progress progress("reals from " + o.data, static_cast<long>(n));
-    for (size_t k = 0; k < n; ++k) {
-      const DatasetEntry& e = data.entries[order[k]];
-      Image img = ReadImage(data.ImagePath(e));
-      if (img.channels != 3) throw InputError(data.ImagePath(e), "expected an RGB image");
-      if (img.width != o.metric_res) img = ResizeBilinear(img, o.metric_res, o.metric_res);
-      reals.images.push_back(std::move(img));
-      reals.cameras.push_back(FromLabel(e.label));
-      progress.Step();
-    }
-    progress.Finish();
-    return reals;
-  }
-  PoseSamplerOptions poses;
-  std::mt19937_64 rng(321);
-  Progress progress("reals from the procedural teacher", o.num_samples);
-  for (int i = 0; i < o.num_samples; ++i) {
-    const Pose pose = SamplePose(poses, rng);
-    const Camera cam = OrbitCamera(pose.yaw_deg, pose.pitch_deg);
-    ProceduralTeacher teacher(LatentFromSeed(2000000u + i));
-    reals.images.push_back(teacher.Render(cam, o.metric_res, o.metric_res).rgb);
-    reals.cameras.push_back(cam);
-    progress.Step();
-  }
-  progress.Finish();
-  return reals;
-}
-
-torch::Tensor LabelsOf(const std::vector<Camera>& cams) {
-  torch::Tensor t = torch::empty({static_cast<int64_t>(cams.size()), 25});
-  for (size_t i = 0; i < cams.size(); ++i) {
-    const CameraLabel l = ToLabel(cams[i]);
-    for (int k = 0; k < 25; ++k) t[i][k] = l[k];
-  }
-  return t;
-}
-
-// Generated images for the distribution metrics: new seeds, cameras drawn from the reals (as EG3D
-// does), no truncation; with `swap` w_hair and w_face come from different seeds.
-std::vector<Image> GenerateFakes(HeadRenderer& renderer, const std::vector<Camera>& cameras,
-                                 int resolution, bool swap, const std::string& label) {
-  const int n = static_cast<int>(cameras.size());
-  const int batch = 8;
-  std::vector<Image> fakes;
-  Progress progress(label, n);
-  for (int start = 0; start < n; start += batch) {
-    const int count = std::min(batch, n - start);
-    std::vector<uint32_t> seeds(count);
-    for (int i = 0; i < count; ++i) seeds[i] = 3000000u + start + i;
-    std::vector<Camera> cams(cameras.begin() + start, cameras.begin() + start + count);
-    torch::NoGradGuard no_grad;
-    torch::Tensor z = model::LatentsFromSeeds(seeds);
-    auto [w_hair, w_face] = renderer.generator()->Map(z, LabelsOf(cams), 1.0);
-    if (swap) {
-      // Hair of another seed: the neighbour in the batch, or a seed outside it for a batch of one.
-      w_hair = count > 1 ? torch::roll(w_hair, 1, 0)
-                         : renderer.MapSeeds({4000000u + static_cast<uint32_t>(start)}, 1.0).first;
-    }
-    auto out = renderer.Synthesize(w_hair, w_face, 1.0);
-    auto images = renderer.RenderRgb(out, cams, resolution);
-    fakes.insert(fakes.end(), images.begin(), images.end());
-    progress.Step(count);
-  }
-  progress.Finish();
-  return fakes;
-}
-
-FeatureStats StatsOf(FeatureExtractor& fx, const std::vector<Image>& images,
-                     const std::vector<int>& subset) {
-  FeatureStats stats(fx.Dim());
-  const size_t batch = 16;
-  for (size_t s = 0; s < subset.size(); s += batch) {
-    std::vector<Image> chunk;
-    for (size_t i = s; i < std::min(subset.size(), s + batch); ++i)
-      chunk.push_back(images[subset[i]]);
-    stats.Add(fx.Extract(chunk), static_cast<int>(chunk.size()));
-  }
-  return stats;
-}
-
 void AppendMetric(const fs::path& run_dir, const std::string& name, const Json& line) {
   const fs::path path = run_dir / ("metric-" + name + ".jsonl");
   std::ofstream out(path, std::ios::app);
@@ -215,54 +120,9 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
   base["timestamp"] = NowUtcIso8601();
   if (wants("fid") || wants("fid_swap")) {
     LogHeading("Distribution metrics");
-    std::unique_ptr<FeatureExtractor> fx = o.feature_net.empty()
-                                               ? MakeBuiltinExtractor()
-                                               : MakeTorchScriptExtractor(o.feature_net, o.device);
-    if (o.feature_net.empty()) {
-      LogInfo(
-          "no --feature-net: using the built-in feature space; the metric is named fd_builtin, "
-          "not FID (give the Inception TorchScript file for FID)");
-    }
-    Timer timer;
-    const RealSet reals = LoadReals(o);
-    std::vector<int> all, front, back;
-    for (size_t i = 0; i < reals.cameras.size(); ++i) {
-      double yaw;
-      YawPitchDeg(reals.cameras[i], &yaw, nullptr);
-      all.push_back(static_cast<int>(i));
-      (IsBackView(yaw) ? back : front).push_back(static_cast<int>(i));
-    }
-    const FeatureStats real_all = StatsOf(*fx, reals.images, all);
-    Json results = Json::object();
-    const std::string m = fx->MetricName();
-    if (wants("fid")) {
-      const auto fakes = GenerateFakes(renderer, reals.cameras, o.metric_res, false, "fakes");
-      results[m + "_all"] = FrechetDistance(real_all, StatsOf(*fx, fakes, all));
-      if (front.size() >= 2) {
-        results[m + "_front"] =
-            FrechetDistance(StatsOf(*fx, reals.images, front), StatsOf(*fx, fakes, front));
-      }
-      if (back.size() >= 2) {
-        results[m + "_back"] =
-            FrechetDistance(StatsOf(*fx, reals.images, back), StatsOf(*fx, fakes, back));
-      }
-    }
-    if (wants("fid_swap")) {
-      const auto swapped =
-          GenerateFakes(renderer, reals.cameras, o.metric_res, true, "swapped fakes");
-      results[m + "_swap"] = FrechetDistance(real_all, StatsOf(*fx, swapped, all));
-    }
     Json line = base;
-    line["metric"] = m;
-    line["results"] = results;
-    line["num_real"] = reals.images.size();
-    line["num_gen"] = reals.images.size();
-    line["num_front"] = front.size();
-    line["num_back"] = back.size();
-    line["resolution"] = o.metric_res;
-    line["feature_net"] = o.feature_net.empty() ? "built-in" : o.feature_net;
-    line["total_time"] = timer.Seconds();
-    AppendMetric(run_dir, m, line);
+    line.update(ComputeDistributionMetrics(o, renderer, wants("fid"), wants("fid_swap")));
+    AppendMetric(run_dir, line.at("metric").get<std::string>(), line);
   }
   if (wants("fidelity")) {
     LogHeading("Fidelity to the teacher (held-out seeds)");
@@ -298,7 +158,7 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
         // Conditioned on the true camera, as the reconstruction losses are in training.
         torch::NoGradGuard no_grad;
         auto [w_hair, w_face] =
-            renderer.generator()->Map(model::LatentsFromSeeds({seed}), LabelsOf({cam}), 1.0);
+            renderer.generator()->Map(model::LatentsFromSeeds({seed}), CameraLabelsTensor({cam}), 1.0);
         auto out = renderer.Synthesize(w_hair, w_face, 1.0);
         const HeadView v = renderer.RenderViews(out, 0, {cam}, o.metric_res, false)[0];
         const torch::Tensor mesh_labels =

@@ -12,6 +12,7 @@ enum ExitCode : int {
   kExitFailure = 1,   // an internal failure (a bug or an I/O error while writing)
   kExitUsage = 2,     // bad command line or option value, or a stage not available
   kExitBadInput = 3,  // input files missing, corrupt, or inconsistent
+  kExitStopped = 75,  // stopped by a signal after saving its state; rerun with --resume (EX_TEMPFAIL)
 };
 
 class Error : public std::runtime_error {
@@ -39,6 +40,13 @@ class InputError : public Error {
 
  private:
   std::string path_;
+};
+
+// A run stopped on request (SIGTERM, SIGUSR1, SIGINT: a scheduler's preemption or time-limit
+// warning) after it saved what a rerun resumes from.
+class StoppedError : public Error {
+ public:
+  using Error::Error;
 };
 
 }  // namespace gh

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdarg>
+#include <fstream>
 #include <mutex>
 
 namespace gh {
@@ -125,6 +126,15 @@ void Progress::Print(bool final_line) {
     }
   }
   std::fflush(stderr);
+}
+
+double PeakRssMb() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  }
+  return 0.0;
 }
 
 }  // namespace gh

@@ -25,6 +25,8 @@ class Timer {
 };
 
 std::string FormatDuration(double seconds);  // "1h02m03s", "4m05s", "12.3s"
+// Peak resident memory of this process so far (VmHWM), in MB; 0 where /proc is not there.
+double PeakRssMb();
 
 // Progress over `total` items. On a TTY a redrawn bar with ETA throttled to 100 ms; otherwise a
 // plain "[i/N] label ... ETA" line about every 10% (and at the end). Thread-safe Step().

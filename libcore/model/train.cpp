@@ -1,6 +1,7 @@
 #include "model/train.h"
 
 #include <omp.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -16,6 +17,7 @@
 #include "base/log.h"
 #include "base/rng.h"
 #include "base/runrecord.h"
+#include "base/stop_signal.h"
 #include "geom/pca.h"
 #include "model/data.h"
 #include "model/distributed.h"
@@ -199,15 +201,6 @@ void EmaUpdate(torch::nn::Module& ema, const torch::nn::Module& g, double beta) 
   for (auto& p : ema.named_parameters()) p.value().lerp_(g_params[p.key()], 1.0 - beta);
   auto g_buffers = g.named_buffers();
   for (auto& b : ema.named_buffers()) b.value().copy_(g_buffers[b.key()]);
-}
-
-double PeakRssMb() {
-  std::ifstream status("/proc/self/status");
-  std::string line;
-  while (std::getline(status, line)) {
-    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
-  }
-  return 0.0;
 }
 
 // Images in [-1, 1] for the discriminator: RGB and mask (PanoHead's dual discrimination).
@@ -557,6 +550,23 @@ std::string FindLatestSnapshot(const std::string& dir) {
   return best;
 }
 
+namespace {
+
+// Whether any process got a stop signal (one allreduce of a flag per step when data parallel).
+bool AnyProcessStopping(DataParallel& dp) {
+  if (!dp.active()) return StopSignal() != 0;
+  std::vector<torch::Tensor> flag = {torch::full({1}, StopSignal() != 0 ? 1.0 : 0.0)};
+  dp.AverageTensors(flag);
+  return flag[0].item<double>() > 0.0;
+}
+
+std::string HostName() {
+  char name[256] = {};
+  return gethostname(name, sizeof(name) - 1) == 0 ? std::string(name) : std::string("?");
+}
+
+}  // namespace
+
 Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& device) {
   auto archive = OpenSnapshot(snapshot_path);
   Generator g(ReadGeneratorConfig(archive, snapshot_path));
@@ -580,6 +590,14 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   Timer timer;
   // Only rank 0 talks and writes files; the other processes train their share silently.
   const bool main_rank = env.rank == 0;
+  InstallStopSignalHandlers();
+  if (env.world_size > 1) {
+    // One line per process, before the others fall silent: who trains which slice.
+    const int local = o.batch / env.world_size;
+    LogInfo("rank %d of %d (local rank %d, host %s): images [%d, %d) of every batch of %d",
+            env.rank, env.world_size, env.local_rank, HostName().c_str(), env.rank * local,
+            (env.rank + 1) * local, o.batch);
+  }
   if (!main_rank) SetQuiet(true);
   LogHeading("train");
   if (o.device == "cuda") {
@@ -733,6 +751,7 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   TrainSummary summary;
   Progress progress("train steps", total_steps - st.step);
   const long first_step = st.step;
+  long saved_step = -1;  // step of the snapshot written last by this run
   std::ofstream stats_file, metrics_file;
   if (main_rank) {
     stats_file.open(out / "stats.jsonl", std::ios::app);
@@ -843,8 +862,10 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
     progress.Step();
 
     // ---- tick ----
+    // Ticks fall on multiples of steps_per_tick, so a run resumed from a snapshot written between
+    // ticks (after a stop signal) keeps the unbroken run's ticks and snapshots.
     const bool done = st.step >= total_steps;
-    if (tick_steps >= steps_per_tick || done) {
+    if (st.step % steps_per_tick == 0 || done) {
       ++st.tick;
       const double secs = tick_timer.Seconds();
       if (dp.active()) {  // loss statistics of the global batch
@@ -900,8 +921,22 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
         const fs::path snap = snapshot_name("network-snapshot-", ".pt");
         SaveSnapshot(snap, g, g_ema, d, g_opt, d_opt, st, o);
         summary.last_snapshot = snap.string();
+        saved_step = st.step;
       }
       tick_timer.Restart();
+    }
+
+    // A stop request (a scheduler's preemption or time-limit warning, Ctrl-C): every process
+    // stops after the same step, rank 0 saves it, and the run exits for a --resume.
+    if (!done && AnyProcessStopping(dp)) {
+      const fs::path snap = snapshot_name("network-snapshot-", ".pt");
+      if (main_rank && saved_step != st.step) SaveSnapshot(snap, g, g_ema, d, g_opt, d_opt, st, o);
+      dp.Barrier();  // no process exits (and makes srun end the others) before the snapshot is in
+      const std::string what = std::string(StopSignalName(StopSignal())) + " at step " +
+                               std::to_string(st.step) + " of " + std::to_string(total_steps) +
+                               ": saved " + snap.string() + "; rerun with --resume to continue";
+      log("stopped by " + what);
+      throw StoppedError(what);
     }
   }
   progress.Finish();

@@ -1,14 +1,13 @@
 // End to end: Makefile.pipeline with the `tiny` profile on the built tools (SKIP_BUILD=1), every
 // stage's outputs and figures checked, then the rerun behaviour (`make -n` does nothing after a
-// finished run; touching an input redoes only what depends on it). And the Slurm scripts, submitted
-// through a stand-in `sbatch` that runs each job (every array task) at once.
+// finished run; touching an input redoes only what depends on it). The Slurm scripts are tested on a
+// real cluster in tests/farm.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 
 #include "test_util.h"
@@ -44,11 +43,6 @@ std::string Make(const fs::path& out, const std::string& args) {
   return "make --no-print-directory -C '" GH_SOURCE_DIR
          "' -f Makefile.pipeline PROFILE=tiny OUT='" +
          out.string() + "' BUILD='" GH_BINARY_DIR "' SKIP_BUILD=1 " + args + " 2>&1";
-}
-
-void WriteExecutable(const fs::path& path, const std::string& text) {
-  std::ofstream(path) << text;
-  fs::permissions(path, fs::perms::owner_all, fs::perm_options::add);
 }
 
 void ExpectFile(const fs::path& path) {
@@ -142,73 +136,6 @@ TEST(PipelineTest, TinyProfileRunsEveryStageAndRerunsOnlyWhatIsStale) {
   EXPECT_EQ(log.find("tools/fit-hair"), std::string::npos) << log;
   EXPECT_EQ(log.find("tools/make-dataset"), std::string::npos) << log;
   EXPECT_EQ(log.find("tools/build-pca"), std::string::npos) << log;
-}
-
-// Stand-ins for sbatch / srun / scontrol: sbatch runs the job script at once, each array task in
-// turn, and fails when a task fails, so submission order stands in for --dependency=afterok.
-constexpr const char* kFakeSbatch = R"(#!/usr/bin/env bash
-set -euo pipefail
-array=""
-while [ $# -gt 0 ]; do
-  case "$1" in
-    --array=*) array="${1#--array=}"; shift ;;
-    -*) echo "$1" >> "$FAKE_SLURM_DIR/flags.log"; shift ;;
-    *) break ;;
-  esac
-done
-script="$1"; shift
-id=$(( $(cat "$FAKE_SLURM_DIR/count" 2>/dev/null || echo 0) + 1 ))
-echo "$id" > "$FAKE_SLURM_DIR/count"
-echo "$(basename "$script") ${array:-single}" >> "$FAKE_SLURM_DIR/jobs.log"
-export SLURM_JOB_ID=$id SLURM_JOB_NODELIST=localhost
-if [ -n "$array" ]; then
-  lo=${array%-*}; hi=${array#*-}
-  for i in $(seq "$lo" "$hi"); do
-    SLURM_ARRAY_TASK_ID=$i SLURM_ARRAY_TASK_COUNT=$((hi - lo + 1)) bash "$script" "$@" \
-      >> "$FAKE_SLURM_DIR/job$id.log" 2>&1 || { echo "job $id task $i failed" >&2; exit 1; }
-  done
-else
-  bash "$script" "$@" >> "$FAKE_SLURM_DIR/job$id.log" 2>&1 || { echo "job $id failed" >&2; exit 1; }
-fi
-echo "$id"
-)";
-
-TEST(PipelineTest, SlurmScriptsRunTheTinyPipelineInDependencyOrder) {
-  if (gh::test::RunCommand("command -v make >/dev/null") != 0) GTEST_SKIP() << "make not found";
-  gh::test::TempDir dir;
-  const fs::path bin = dir / "bin", out = dir / "out";
-  fs::create_directories(bin);
-  WriteExecutable(bin / "sbatch", kFakeSbatch);
-  WriteExecutable(
-      bin / "srun",
-      "#!/usr/bin/env bash\nSLURM_PROCID=0 SLURM_NTASKS=1 SLURM_LOCALID=0 exec \"$@\"\n");
-  WriteExecutable(bin / "scontrol", "#!/usr/bin/env bash\necho localhost\n");
-  const std::string command =
-      "cd '" + dir.path().string() + "' && PATH='" + bin.string() + ":'\"$PATH\" FAKE_SLURM_DIR='" +
-      dir.path().string() + "' PROFILE=tiny OUT='" + out.string() +
-      "' BUILD='" GH_BINARY_DIR "' REPO='" GH_SOURCE_DIR "' bash '" GH_SOURCE_DIR
-      "/scripts/slurm/submit.sh' --partition=test 2>&1";
-  std::string log;
-  ASSERT_EQ(gh::test::RunCommand(command, &log), 0) << log;
-  std::ifstream jobs_file(dir / "jobs.log");
-  std::stringstream jobs;
-  jobs << jobs_file.rdbuf();
-  EXPECT_EQ(jobs.str(),
-            "templates.sbatch single\ncaptures.sbatch 0-2\nfits.sbatch 0-2\npca.sbatch single\n"
-            "teacher.sbatch 0-1\nmerge.sbatch single\ntrain.sbatch single\n"
-            "render.sbatch single\n");
-  EXPECT_NE(log.find("submitted:"), std::string::npos) << log;
-  for (int s = 0; s < 3; ++s) {
-    ExpectFile(out / "captures" / ("subject_00" + std::to_string(s)) / "manifest.json");
-    ExpectFile(out / "fits" / ("subject_00" + std::to_string(s) + ".ply"));
-  }
-  EXPECT_EQ(ReadJsonFile(out / "pca" / "pca.json").at("num_subjects").get<int>(), 3);
-  EXPECT_EQ(ReadJsonFile(out / "dataset" / "dataset.json").at("labels").size(), 24u);
-  ExpectFile(out / "run" / "network-snapshot-000000.pt");
-  ExpectFile(out / "render" / "contact_sheet.png");
-  ExpectFile(out / "swap" / "face0000_hair0002" / "swap_grid.png");
-  const Json fd = LastJsonLine(out / "run" / "metric-fd_builtin.jsonl");
-  EXPECT_TRUE(fd.at("results").contains("fd_builtin_swap"));
 }
 
 }  // namespace

@@ -98,6 +98,9 @@ inline int Main(CLI::App& app, std::vector<std::unique_ptr<StageBase>>& stages, 
   }
   try {
     selected->Run();
+  } catch (const StoppedError& e) {
+    std::fprintf(stderr, "stopped: %s\n", e.what());
+    return kExitStopped;
   } catch (const OptionError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return kExitUsage;

@@ -1,0 +1,45 @@
+#include "base/stop_signal.h"
+
+#include <csignal>
+#include <initializer_list>
+
+namespace gh {
+
+namespace {
+
+volatile std::sig_atomic_t g_stop_signal = 0;
+
+void OnStopSignal(int signal) {
+  if (g_stop_signal == 0) g_stop_signal = signal;
+  // Slurm may deliver SIGTERM more than once (to the step and through srun): only Ctrl-C twice
+  // means "now".
+  if (signal == SIGINT) std::signal(SIGINT, SIG_DFL);
+}
+
+}  // namespace
+
+void InstallStopSignalHandlers() {
+  g_stop_signal = 0;
+  struct sigaction action = {};
+  action.sa_handler = OnStopSignal;
+  sigemptyset(&action.sa_mask);
+  action.sa_flags = SA_RESTART;  // blocking reads and collectives go on; the loop checks the flag
+  for (int s : {SIGTERM, SIGUSR1, SIGINT}) sigaction(s, &action, nullptr);
+}
+
+int StopSignal() { return g_stop_signal; }
+
+const char* StopSignalName(int signal) {
+  switch (signal) {
+    case SIGTERM:
+      return "SIGTERM";
+    case SIGUSR1:
+      return "SIGUSR1";
+    case SIGINT:
+      return "SIGINT";
+    default:
+      return "a signal";
+  }
+}
+
+}  // namespace gh

@@ -1,0 +1,155 @@
+#!/usr/bin/env bash
+# The batch-farm scripts against a real one-node Slurm cluster (started here, stopped by process
+# id at the end whatever happens). CTest runs it with the build folder and the snapshot_diff tool:
+#   slurm_pipeline_test.sh SOURCE_DIR BUILD_DIR SNAPSHOT_DIFF
+# 1. The tiny profile submitted with scripts/slurm/submit.sh exactly as the README says: every
+#    job completes in dependency order, the outputs are the Makefile's (same files, same bytes
+#    where the stages are deterministic), `make -n` has nothing left to do, train ran 2 ranks.
+# 2. A request larger than the cluster is refused before anything is submitted.
+# 3. A failing job cancels its dependents and submit.sh exits non-zero naming it.
+# 4. `scontrol requeue` of a running training: the job resumes from the snapshot its ranks wrote
+#    on SIGTERM and ends with the same parameters as an unbroken run (one thread per rank).
+# Exit 77 (CTest: skipped) with the reason where the machine cannot run Slurm.
+set -euo pipefail
+src="$(cd "$1" && pwd)"
+build="$(cd "$2" && pwd)"
+snapshot_diff="$3"
+tmp="$(mktemp -d /tmp/gh-farm-test.XXXXXX)"
+source "$src/tests/farm/slurm_cluster.sh"
+finish() {
+  local rc=$?
+  cluster_stop
+  if [ "$rc" = 0 ] || [ "$rc" = 77 ]; then rm -rf "$tmp"; else echo "kept for a look: $tmp" >&2; fi
+  exit "$rc"
+}
+trap finish EXIT
+fail() {
+  echo "FAILED: $*" >&2
+  exit 1
+}
+step() { echo "== $(date -u +%T) $*"; }
+
+rc=0
+cluster_start "$tmp/cluster" || rc=$?
+[ "$rc" = 0 ] || exit "$rc"
+
+# --- 1. the tiny profile, by make and by Slurm ------------------------------------------------------
+step "the Makefile's run of the tiny profile"
+make --no-print-directory -C "$src" -f Makefile.pipeline PROFILE=tiny OUT="$tmp/make" \
+  BUILD="$build" SKIP_BUILD=1 >"$tmp/make.log" 2>&1 || { tail -n 30 "$tmp/make.log"; fail "make run"; }
+
+step "submit.sh (README: PROFILE=tiny OUT=... scripts/slurm/submit.sh --wait)"
+(cd "$src" && PROFILE=tiny OUT="$tmp/slurm" BUILD="$build" scripts/slurm/submit.sh --wait) \
+  >"$tmp/submit.log" 2>&1 || { cat "$tmp/submit.log"; tail -n 40 "$tmp"/slurm/logs/*; fail "submit.sh --wait"; }
+cat "$tmp/submit.log"
+grep -q "all 11 stages completed" "$tmp/submit.log" || fail "not every stage completed"
+
+# Dependency order from the job completion records: a job starts after its dependencies ended.
+declare -A start end
+while read -r line; do
+  name="$(grep -o 'Name=3dgh-[a-z]*' <<<"$line" | cut -d- -f2)"
+  s="$(grep -o 'StartTime=[^ ]*' <<<"$line" | cut -d= -f2)"
+  e="$(grep -o 'EndTime=[^ ]*' <<<"$line" | cut -d= -f2)"
+  [ -n "$name" ] || continue
+  grep -q 'JobState=COMPLETED' <<<"$line" || fail "job record not completed: $line"
+  s="$(date -d "$s" +%s)"; e="$(date -d "$e" +%s)"
+  [ -z "${start[$name]:-}" ] || [ "$s" -lt "${start[$name]}" ] && start[$name]="$s"
+  [ -z "${end[$name]:-}" ] || [ "$e" -gt "${end[$name]}" ] && end[$name]="$e"
+done <"$tmp/cluster/logs/jobcomp.txt"
+while read -r line; do
+  s="$(sed 's/stage=\([a-z]*\) .*/\1/' <<<"$line")"
+  after="$(grep -o 'after=[a-z,]*' <<<"$line" | cut -d= -f2)"
+  [ -n "${start[$s]:-}" ] || fail "no completed job of stage $s in the job records"
+  for a in ${after//,/ }; do
+    [ "${start[$s]}" -ge "${end[$a]}" ] || fail "stage $s started before $a ended"
+  done
+done < <(make -s -C "$src" -f Makefile.pipeline PROFILE=tiny OUT="$tmp/slurm" print-stages)
+echo "dependency order holds for every stage"
+
+# The same files as the Makefile's run; the same bytes for the deterministic stages.
+(cd "$tmp/make" && find . -type f | sort) >"$tmp/files.make"
+(cd "$tmp/slurm" && find . -type f -not -path './logs/*' | sort) >"$tmp/files.slurm"
+diff "$tmp/files.make" "$tmp/files.slurm" || fail "the Slurm run's files differ from the Makefile's"
+differ=0
+for d in templates captures fits pca teacher-shards dataset; do
+  while read -r f; do
+    case "$f" in *.run.json) continue ;; esac  # command line and time of the run
+    cmp -s "$tmp/make/$f" "$tmp/slurm/$f" || { echo "bytes differ: $f"; differ=1; }
+  done < <(cd "$tmp/make" && find "$d" -type f)
+done
+[ "$differ" = 0 ] || fail "deterministic stages wrote different bytes"
+echo "$(wc -l <"$tmp/files.make") files, the same as the Makefile's; deterministic stages byte-equal"
+
+make -n --no-print-directory -C "$src" -f Makefile.pipeline PROFILE=tiny OUT="$tmp/slurm" \
+  BUILD="$build" SKIP_BUILD=1 >"$tmp/make-n.log" 2>&1
+grep -q "Nothing to be done" "$tmp/make-n.log" && ! grep -q "tools/" "$tmp/make-n.log" ||
+  { cat "$tmp/make-n.log"; fail "make -n on the Slurm run has work left"; }
+echo "make -n: nothing to do"
+
+train_log="$(ls "$tmp"/slurm/logs/3dgh-train-*.log)"
+grep -q "^0: .*rank 0 of 2" "$train_log" && grep -q "^1: .*rank 1 of 2" "$train_log" ||
+  { cat "$train_log"; fail "train did not run 2 ranks"; }
+grep -q '"world_size": 2' "$tmp/slurm/run/train.run.json" || fail "train.run.json: world_size not 2"
+grep -q "data parallel: 2 processes" "$tmp/slurm/run/log.txt" || fail "no process group in log.txt"
+echo "train: 2 ranks in one process group"
+
+# --- 2. a request the cluster cannot satisfy ------------------------------------------------------
+step "a request larger than the cluster"
+jobs_before="$(wc -l <"$tmp/cluster/logs/jobcomp.txt")"
+set +e
+(cd "$src" && PROFILE=tiny OUT="$tmp/big" BUILD="$build" scripts/slurm/submit.sh \
+  SLURM_CPUS_train=64) >"$tmp/big.log" 2>&1
+rc=$?
+set -e
+cat "$tmp/big.log"
+[ "$rc" = 2 ] || fail "oversized request: exit $rc, expected 2"
+grep -q "stage train asks for" "$tmp/big.log" || fail "the refusal does not name the stage"
+[ -z "$(squeue -h -o %i)" ] || fail "jobs were submitted despite the refusal"
+[ ! -e "$tmp/big" ] || fail "the refused submission created its output folder"
+
+# --- 3. a failing job -------------------------------------------------------------------------------
+step "a failing stage cancels its dependents"
+set +e
+(cd "$src" && PROFILE=tiny OUT="$tmp/failing" BUILD="$build" scripts/slurm/submit.sh --wait \
+  --only=templates,captures,fits,pca,train FIT_ITERATIONS=-1) >"$tmp/failing.log" 2>&1
+rc=$?
+set -e
+cat "$tmp/failing.log"
+[ "$rc" = 1 ] || fail "a failed pipeline: submit.sh exit $rc, expected 1"
+grep -q "failed: fits (FAILED" "$tmp/failing.log" || fail "submit.sh does not name the failed stage"
+grep -q "cancelled: pca train" "$tmp/failing.log" || fail "the dependents were not cancelled"
+grep -q "option 'iterations'" "$tmp"/failing/logs/3dgh-fits-*_0.log || fail "the fit's log lacks its error"
+
+# --- 4. requeue of a running training ---------------------------------------------------------------
+# Two copies of the inputs; a longer training (120 steps) than the profile's, 2 ranks of 1 thread.
+longer="TRAIN_ARGS=--total-kimg=0.24"
+for run in unbroken requeued; do
+  mkdir -p "$tmp/$run"
+  cp -a "$tmp"/slurm/{templates,captures,fits,pca,teacher-shards,dataset} "$tmp/$run/"
+done
+step "an unbroken training"
+(cd "$src" && PROFILE=tiny OUT="$tmp/unbroken" BUILD="$build" scripts/slurm/submit.sh --wait \
+  --only=train "$longer") >"$tmp/unbroken.log" 2>&1 || { cat "$tmp/unbroken.log"; fail "unbroken"; }
+step "a training requeued while it runs"
+(cd "$src" && PROFILE=tiny OUT="$tmp/requeued" BUILD="$build" scripts/slurm/submit.sh \
+  --only=train "$longer") >"$tmp/requeued.log" 2>&1 || { cat "$tmp/requeued.log"; fail "submit"; }
+job="$(grep -o 'train *job [0-9]*' "$tmp/requeued.log" | awk '{print $3}')"
+for _ in $(seq 600); do  # until the ranks are past their first tick
+  grep -q "^tick 1 " "$tmp/requeued/run/log.txt" 2>/dev/null && break
+  sleep 0.2
+done
+grep -q "^tick 1 " "$tmp/requeued/run/log.txt" || fail "the training did not start"
+scontrol requeue "$job"
+echo "requeued job $job"
+while [ -n "$(squeue -h -j "$job" -o %i 2>/dev/null)" ]; do sleep 1; done
+scontrol show job -o "$job" | grep -q "JobState=COMPLETED" ||
+  { scontrol show job "$job"; tail -n 40 "$tmp"/requeued/logs/*; fail "requeued job did not complete"; }
+scontrol show job -o "$job" | grep -q "Restarts=1" || fail "the job was not restarted"
+grep -q "stopped by SIGTERM at step" "$tmp/requeued/run/log.txt" ||
+  { cat "$tmp/requeued/run/log.txt"; fail "the ranks did not stop on SIGTERM"; }
+grep -q "resumed from .* at step" "$tmp/requeued/run/log.txt" || fail "the requeued job did not resume"
+grep "stopped by\|resumed from" "$tmp/requeued/run/log.txt"
+last="$(ls "$tmp"/unbroken/run/network-snapshot-*.pt | tail -n 1)"
+"$snapshot_diff" "$last" "$tmp/requeued/run/$(basename "$last")" ||
+  fail "the requeued training ended with other parameters than the unbroken one"
+echo "PASSED"
