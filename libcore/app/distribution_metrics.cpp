@@ -10,9 +10,10 @@
 
 #include "base/error.h"
 #include "base/log.h"
+#include "base/rng.h"
 #include "eval/features.h"
 #include "eval/metrics.h"
-#include "model/generator.h"
+#include "model/train.h"
 #include "teacher/dataset.h"
 #include "teacher/teacher.h"
 

@@ -10,6 +10,7 @@
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/image.h"
+#include "base/log.h"
 #include "model/fixture.h"
 #include "model/train.h"
 #include "splat/ply.h"
@@ -279,6 +280,46 @@ TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
   EXPECT_EQ(grid.height, 32 + 2 * 2);
   const std::string id = ReadText(run / "metric-id.jsonl");
   EXPECT_NE(id.find("no --id-net given"), std::string::npos);
+}
+
+// Starts a new peak (VmHWM) at the current resident memory; false where Linux does not offer it.
+bool ResetPeakRss() {
+  std::ofstream clear("/proc/self/clear_refs");
+  clear << "5";
+  clear.flush();
+  return static_cast<bool>(clear);
+}
+
+// The distribution metrics stream their images: memory does not grow with the number of samples.
+// Kept as images, 640 samples at 64 px would hold 3 x 640 x 49 KB = 94 MB (reals, fakes, swaps).
+TEST_F(AppTest, DistributionMetricsMemoryDoesNotGrowWithTheSampleCount) {
+  if (!ResetPeakRss()) GTEST_SKIP() << "no /proc/self/clear_refs: the peak cannot be measured";
+  test::TempDir dir;
+  auto peak_growth_mb = [&](int samples, Json* line) {
+    RenderOptions o = Render(dir.path());
+    o.seeds = "0";
+    o.yaws = "0";
+    o.normals = false;
+    o.metrics = "fid,fid_swap";
+    o.num_samples = samples;  // reals from the procedural teacher (no --data)
+    o.metric_res = 64;
+    EXPECT_TRUE(ResetPeakRss());
+    const double before = PeakRssMb();  // the resident memory now
+    RunRender(o);
+    const std::string text = ReadText(*root_ / "run" / "metric-fd_builtin.jsonl");
+    const std::string last = text.substr(text.rfind('\n', text.size() - 2) + 1);
+    *line = Json::parse(last);
+    return line->at("peak_rss_mb").get<double>() - before;
+  };
+  Json small, large;
+  peak_growth_mb(64, &small);  // warms up the allocator and the thread pools
+  const double growth_small = peak_growth_mb(64, &small);
+  const double growth_large = peak_growth_mb(640, &large);
+  EXPECT_EQ(large.at("num_gen").get<int>(), 640);
+  EXPECT_TRUE(std::isfinite(large.at("results").at("fd_builtin_swap").get<double>()));
+  EXPECT_LT(growth_large - growth_small, 12.0)
+      << "peak memory grew by " << growth_small << " MB for 64 samples and " << growth_large
+      << " MB for 640";
 }
 
 TEST_F(AppTest, BadSnapshotsAndSeedListsAreRefused) {

@@ -23,6 +23,7 @@ cluster_start() {
   id munge >/dev/null 2>&1 || { cluster_skip "no munge user (package munge)"; return; }
   [ -r /etc/munge/munge.key ] || { cluster_skip "no /etc/munge/munge.key"; return; }
   mkdir -p "$dir"/{munge,state,spool,logs}
+  chmod 0755 "$dir"
   chown munge:munge "$dir/munge"
   chmod 0755 "$dir/munge"
   # Ports from the folder's name, so two clusters on one machine (two test runs) do not clash.

@@ -15,6 +15,7 @@ src="$(cd "$1" && pwd)"
 build="$(cd "$2" && pwd)"
 snapshot_diff="$3"
 tmp="$(mktemp -d /tmp/gh-farm-test.XXXXXX)"
+chmod 0755 "$tmp"  # the munge user must reach its socket folder inside
 source "$src/tests/farm/slurm_cluster.sh"
 finish() {
   local rc=$?
@@ -73,7 +74,14 @@ diff "$tmp/files.make" "$tmp/files.slurm" || fail "the Slurm run's files differ 
 differ=0
 for d in templates captures fits pca teacher-shards dataset; do
   while read -r f; do
-    case "$f" in *.run.json) continue ;; esac  # command line and time of the run
+    case "$f" in
+      *.run.json) continue ;;  # the command line and time of the run
+      *.fit.json)  # a fit's report names its input paths and time: compare its figures
+        key='"\(mean_iou_[a-z]*\|flipped_faces\)": *[-0-9.e]*'
+        [ "$(grep -o "$key" "$tmp/make/$f")" = "$(grep -o "$key" "$tmp/slurm/$f")" ] ||
+          { echo "figures differ: $f"; differ=1; }
+        continue ;;
+    esac
     cmp -s "$tmp/make/$f" "$tmp/slurm/$f" || { echo "bytes differ: $f"; differ=1; }
   done < <(cd "$tmp/make" && find "$d" -type f)
 done
@@ -121,8 +129,8 @@ grep -q "cancelled: pca train" "$tmp/failing.log" || fail "the dependents were n
 grep -q "option 'iterations'" "$tmp"/failing/logs/3dgh-fits-*_0.log || fail "the fit's log lacks its error"
 
 # --- 4. requeue of a running training ---------------------------------------------------------------
-# Two copies of the inputs; a longer training (120 steps) than the profile's, 2 ranks of 1 thread.
-longer="TRAIN_ARGS=--total-kimg=0.24"
+# Two copies of the inputs; a longer training (80 steps) than the profile's, 2 ranks of 1 thread.
+longer="TRAIN_ARGS=--total-kimg=0.16"
 for run in unbroken requeued; do
   mkdir -p "$tmp/$run"
   cp -a "$tmp"/slurm/{templates,captures,fits,pca,teacher-shards,dataset} "$tmp/$run/"

@@ -50,7 +50,7 @@ int Compare(torch::serialize::InputArchive& a, torch::serialize::InputArchive& b
     }
     c10::IValue va, vb;
     if (a.try_read(key, va)) {
-      if (!b.try_read(key, vb) || !(va == vb).toBool()) {
+      if (!b.try_read(key, vb) || !(va == vb)) {
         std::printf("differs: %s\n", name.c_str());
         ++differences;
       }
