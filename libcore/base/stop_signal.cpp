@@ -1,12 +1,10 @@
 #include "base/stop_signal.h"
 
-#include <csignal>
-#include <initializer_list>
-
 namespace gh {
 
 namespace {
 
+constexpr int kStopSignals[3] = {SIGTERM, SIGUSR1, SIGINT};
 volatile std::sig_atomic_t g_stop_signal = 0;
 
 void OnStopSignal(int signal) {
@@ -18,13 +16,17 @@ void OnStopSignal(int signal) {
 
 }  // namespace
 
-void InstallStopSignalHandlers() {
+StopSignalScope::StopSignalScope() {
   g_stop_signal = 0;
   struct sigaction action = {};
   action.sa_handler = OnStopSignal;
   sigemptyset(&action.sa_mask);
   action.sa_flags = SA_RESTART;  // blocking reads and collectives go on; the loop checks the flag
-  for (int s : {SIGTERM, SIGUSR1, SIGINT}) sigaction(s, &action, nullptr);
+  for (int i = 0; i < 3; ++i) sigaction(kStopSignals[i], &action, &previous_[i]);
+}
+
+StopSignalScope::~StopSignalScope() {
+  for (int i = 0; i < 3; ++i) sigaction(kStopSignals[i], &previous_[i], nullptr);
 }
 
 int StopSignal() { return g_stop_signal; }

@@ -590,7 +590,7 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   Timer timer;
   // Only rank 0 talks and writes files; the other processes train their share silently.
   const bool main_rank = env.rank == 0;
-  InstallStopSignalHandlers();
+  const StopSignalScope stop_signals;  // SIGTERM / SIGUSR1 / Ctrl-C: snapshot and stop
   if (env.world_size > 1) {
     // One line per process, before the others fall silent: who trains which slice.
     const int local = o.batch / env.world_size;

@@ -8,7 +8,9 @@
 # 2. A request larger than the cluster is refused before anything is submitted.
 # 3. A failing job cancels its dependents and submit.sh exits non-zero naming it.
 # 4. `scontrol requeue` of a running training: the job resumes from the snapshot its ranks wrote
-#    on SIGTERM and ends with the same parameters as an unbroken run (one thread per rank).
+#    on SIGTERM; then kill -9 of one rank ends the job at once with a clear message; submitted
+#    again, it resumes from the newest snapshot and ends with the same parameters as an unbroken
+#    run (one thread per rank: bit for bit).
 # Exit 77 (CTest: skipped) with the reason where the machine cannot run Slurm.
 set -euo pipefail
 src="$(cd "$1" && pwd)"
@@ -128,36 +130,56 @@ grep -q "failed: fits (FAILED" "$tmp/failing.log" || fail "submit.sh does not na
 grep -q "cancelled: pca train" "$tmp/failing.log" || fail "the dependents were not cancelled"
 grep -q "option 'iterations'" "$tmp"/failing/logs/3dgh-fits-*_0.log || fail "the fit's log lacks its error"
 
-# --- 4. requeue of a running training ---------------------------------------------------------------
-# Two copies of the inputs; a longer training (80 steps) than the profile's, 2 ranks of 1 thread.
+# --- 4. requeue, then kill -9 of a rank, then resubmission, against an unbroken training ---------
+# Two copies of the inputs; a longer training (80 steps, a snapshot every 16) than the profile's,
+# 2 ranks of 1 thread.
 longer="TRAIN_ARGS=--total-kimg=0.16"
-for run in unbroken requeued; do
+for run in unbroken interrupted; do
   mkdir -p "$tmp/$run"
   cp -a "$tmp"/slurm/{templates,captures,fits,pca,teacher-shards,dataset} "$tmp/$run/"
 done
 step "an unbroken training"
 (cd "$src" && PROFILE=tiny OUT="$tmp/unbroken" BUILD="$build" scripts/slurm/submit.sh --wait \
   --only=train "$longer") >"$tmp/unbroken.log" 2>&1 || { cat "$tmp/unbroken.log"; fail "unbroken"; }
-step "a training requeued while it runs"
-(cd "$src" && PROFILE=tiny OUT="$tmp/requeued" BUILD="$build" scripts/slurm/submit.sh \
-  --only=train "$longer") >"$tmp/requeued.log" 2>&1 || { cat "$tmp/requeued.log"; fail "submit"; }
-job="$(grep -o 'train *job [0-9]*' "$tmp/requeued.log" | awk '{print $3}')"
-for _ in $(seq 600); do  # until the ranks are past their first tick
-  grep -q "^tick 1 " "$tmp/requeued/run/log.txt" 2>/dev/null && break
-  sleep 0.2
-done
-grep -q "^tick 1 " "$tmp/requeued/run/log.txt" || fail "the training did not start"
+log="$tmp/interrupted/run/log.txt"
+wait_for() {  # wait_for SECONDS COMMAND...: until the command succeeds
+  local limit=$(( $(date +%s) + $1 )); shift
+  until "$@"; do [ "$(date +%s)" -lt "$limit" ] || return 1; sleep 0.2; done
+}
+ticks_after_resume() { [ "$(sed -n '/resumed from/,$p' "$log" 2>/dev/null | grep -c '^tick ')" -ge "$1" ]; }
+step "a training requeued while it runs (scontrol requeue)"
+(cd "$src" && PROFILE=tiny OUT="$tmp/interrupted" BUILD="$build" scripts/slurm/submit.sh \
+  --only=train "$longer") >"$tmp/interrupted.log" 2>&1 || { cat "$tmp/interrupted.log"; fail "submit"; }
+job="$(grep -o 'train *job [0-9]*' "$tmp/interrupted.log" | awk '{print $3}')"
+wait_for 240 grep -q "^tick 1 " "$log" || fail "the training did not start"
 scontrol requeue "$job"
 echo "requeued job $job"
-while [ -n "$(squeue -h -j "$job" -o %i 2>/dev/null)" ]; do sleep 1; done
-scontrol show job -o "$job" | grep -q "JobState=COMPLETED" ||
-  { scontrol show job "$job"; tail -n 40 "$tmp"/requeued/logs/*; fail "requeued job did not complete"; }
-scontrol show job -o "$job" | grep -q "Restarts=1" || fail "the job was not restarted"
-grep -q "stopped by SIGTERM at step" "$tmp/requeued/run/log.txt" ||
-  { cat "$tmp/requeued/run/log.txt"; fail "the ranks did not stop on SIGTERM"; }
-grep -q "resumed from .* at step" "$tmp/requeued/run/log.txt" || fail "the requeued job did not resume"
-grep "stopped by\|resumed from" "$tmp/requeued/run/log.txt"
+wait_for 240 grep -q "resumed from .* at step" "$log" ||
+  { cat "$log"; tail -n 30 "$tmp"/interrupted/logs/*; fail "the requeued job did not resume"; }
+grep "stopped by SIGTERM at step" "$log" || { cat "$log"; fail "the ranks did not stop on SIGTERM"; }
+grep "resumed from" "$log"
+
+step "kill -9 of rank 1 after the resumed run wrote a snapshot"
+wait_for 240 ticks_after_resume 2 || fail "the resumed training did not go on"
+killed=""
+for pid in $(pgrep -f "tools/train .*$tmp/interrupted/run" || true); do
+  [ "$(readlink "/proc/$pid/exe" 2>/dev/null)" = "$build/tools/train" ] || continue
+  tr '\0' '\n' <"/proc/$pid/environ" | grep -qx SLURM_PROCID=1 && kill -9 "$pid" && killed="$pid"
+done
+[ -n "$killed" ] || fail "no rank 1 process found to kill"
+killed_at="$(date +%s)"
+wait_for 90 test -z "$(squeue -h -j "$job" -o %i)" || fail "the job hangs after a rank was killed"
+echo "job ended $(( $(date +%s) - killed_at )) s after kill -9 of rank 1 (pid $killed)"
+scontrol show job -o "$job" | grep -q "JobState=FAILED" || { scontrol show job "$job"; fail "not FAILED"; }
+grep -h "train failed" "$tmp"/interrupted/logs/3dgh-train-*.log || fail "no clear message"
+grep -q "^tick .* kimg 0.16 " "$log" && fail "the training had finished before the kill"
+
+step "resubmitted: resumes from the newest snapshot"
+(cd "$src" && PROFILE=tiny OUT="$tmp/interrupted" BUILD="$build" scripts/slurm/submit.sh --wait \
+  --only=train "$longer") >"$tmp/resubmitted.log" 2>&1 || { cat "$tmp/resubmitted.log"; fail "resubmit"; }
+[ "$(grep -c "resumed from" "$log")" = 2 ] || { cat "$log"; fail "the resubmitted job did not resume"; }
+grep "resumed from" "$log" | tail -n 1
 last="$(ls "$tmp"/unbroken/run/network-snapshot-*.pt | tail -n 1)"
-"$snapshot_diff" "$last" "$tmp/requeued/run/$(basename "$last")" ||
-  fail "the requeued training ended with other parameters than the unbroken one"
+"$snapshot_diff" "$last" "$tmp/interrupted/run/$(basename "$last")" ||
+  fail "the interrupted training ended with other parameters than the unbroken one"
 echo "PASSED"

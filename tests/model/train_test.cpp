@@ -3,7 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <fstream>
+#include <thread>
 
 #include "base/error.h"
 #include "fixture.h"
@@ -93,6 +98,49 @@ TEST_F(TrainTest, ResumeGivesTheSameStepsAsAnUnbrokenRun) {
   // A run folder with a run in it is not overwritten by accident.
   TrainOptions again = o;
   EXPECT_THROW(RunTrain(again), InputError);
+}
+
+// SIGTERM (what Slurm sends before it preempts or requeues a job) in the middle of a run: the
+// run stops after the step it is in, saves a snapshot of that step and throws StoppedError; the
+// resumed run ends with the parameters of an unbroken one (one thread: bit for bit).
+TEST_F(TrainTest, SigtermSnapshotsTheCurrentStepAndResumeMatchesAnUnbrokenRun) {
+  TrainOptions o = test::TinyTrainOptions(dir_->path() / "two", (dir_->path() / "u").string());
+  o.total_kimg = 0.08;  // 40 steps of 2, ticks every 4 steps, snapshots only at the end
+  o.kimg_per_tick = 0.008;
+  o.snapshot_ticks = 100;
+  RunTrain(o);
+  TrainOptions b = o;
+  b.out = (dir_->path() / "s").string();
+  std::string stopped;
+  std::thread run([&] {
+    try {
+      RunTrain(b);
+    } catch (const StoppedError& e) {
+      stopped = e.what();
+    }
+  });
+  // Once the first tick is written the handlers are in place and steps are running.
+  const fs::path stats = fs::path(b.out) / "stats.jsonl";
+  for (int i = 0; i < 3000 && !(fs::exists(stats) && fs::file_size(stats) > 0); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_TRUE(fs::exists(stats));
+  ::kill(::getpid(), SIGTERM);
+  run.join();
+  ASSERT_NE(stopped.find("SIGTERM at step"), std::string::npos) << stopped;
+  const std::string snapshot = FindLatestSnapshot(b.out);
+  ASSERT_FALSE(snapshot.empty());
+  const int stop_step = std::stoi(stopped.substr(stopped.find("at step ") + 8));
+  EXPECT_GT(stop_step, 0);
+  EXPECT_LT(stop_step, 40) << stopped;
+  b.resume = true;
+  const TrainSummary sb = RunTrain(b);
+  EXPECT_EQ(sb.steps, 40);
+  Generator ga = LoadGenerator(FindLatestSnapshot(o.out));
+  Generator gb = LoadGenerator(sb.last_snapshot);
+  auto pa = ga->named_parameters();
+  for (auto& p : gb->named_parameters()) {
+    EXPECT_TRUE(torch::equal(p.value(), pa[p.key()])) << p.key();
+  }
 }
 
 TEST_F(TrainTest, BadInputsAreRefused) {
