@@ -291,17 +291,41 @@ bool ResetPeakRss() {
 }
 
 // The distribution metrics stream their images: memory does not grow with the number of samples.
-// Kept as images, 640 samples at 64 px would hold 3 x 640 x 49 KB = 94 MB (reals, fakes, swaps).
+// Kept as images, 480 samples at 64 px would hold 3 x 480 x 49 KB = 70 MB (reals, fakes, swaps).
 TEST_F(AppTest, DistributionMetricsMemoryDoesNotGrowWithTheSampleCount) {
   if (!ResetPeakRss()) GTEST_SKIP() << "no /proc/self/clear_refs: the peak cannot be measured";
+  // A data set of 480 reals: the test data set's 4 images under 120 names each.
   test::TempDir dir;
+  const fs::path data = *root_ / "data", many = dir / "many";
+  fs::create_directories(many / "images");
+  Json labels = Json::parse(ReadText(data / "dataset.json"));
+  Json manifest = Json::parse(ReadText(data / "manifest.json"));
+  const Json source_labels = labels["labels"], source_entries = manifest["entries"];
+  labels["labels"] = Json::array();
+  manifest["entries"] = Json::array();
+  for (size_t k = 0; k < 480; ++k) {
+    const size_t i = k % source_labels.size();
+    const std::string name = "images/" + std::to_string(k) + ".png";
+    fs::copy_file(data / source_labels[i][0].get<std::string>(), many / name);
+    labels["labels"].push_back({name, source_labels[i][1]});
+    Json entry = source_entries[i];
+    entry["image"] = name;
+    manifest["entries"].push_back(entry);
+  }
+  manifest["has_masks"] = false;
+  manifest["has_segs"] = false;
+  std::ofstream(many / "dataset.json") << labels.dump();
+  std::ofstream(many / "manifest.json") << manifest.dump();
+  fs::copy_file(data / "latents.npy", many / "latents.npy");
+
   auto peak_growth_mb = [&](int samples, Json* line) {
-    RenderOptions o = Render(dir.path());
+    RenderOptions o = Render(dir / "out");
     o.seeds = "0";
     o.yaws = "0";
     o.normals = false;
     o.metrics = "fid,fid_swap";
-    o.num_samples = samples;  // reals from the procedural teacher (no --data)
+    o.data = many.string();
+    o.num_samples = samples;
     o.metric_res = 64;
     EXPECT_TRUE(ResetPeakRss());
     const double before = PeakRssMb();  // the resident memory now
@@ -312,14 +336,14 @@ TEST_F(AppTest, DistributionMetricsMemoryDoesNotGrowWithTheSampleCount) {
     return line->at("peak_rss_mb").get<double>() - before;
   };
   Json small, large;
-  peak_growth_mb(64, &small);  // warms up the allocator and the thread pools
-  const double growth_small = peak_growth_mb(64, &small);
-  const double growth_large = peak_growth_mb(640, &large);
-  EXPECT_EQ(large.at("num_gen").get<int>(), 640);
+  peak_growth_mb(48, &small);  // warms up the allocator and the thread pools
+  const double growth_small = peak_growth_mb(48, &small);
+  const double growth_large = peak_growth_mb(480, &large);
+  EXPECT_EQ(large.at("num_gen").get<int>(), 480);
   EXPECT_TRUE(std::isfinite(large.at("results").at("fd_builtin_swap").get<double>()));
   EXPECT_LT(growth_large - growth_small, 12.0)
-      << "peak memory grew by " << growth_small << " MB for 64 samples and " << growth_large
-      << " MB for 640";
+      << "peak memory grew by " << growth_small << " MB for 48 samples and " << growth_large
+      << " MB for 480";
 }
 
 TEST_F(AppTest, BadSnapshotsAndSeedListsAreRefused) {

@@ -146,15 +146,20 @@ wait_for() {  # wait_for SECONDS COMMAND...: until the command succeeds
   local limit=$(( $(date +%s) + $1 )); shift
   until "$@"; do [ "$(date +%s)" -lt "$limit" ] || return 1; sleep 0.2; done
 }
+job_gone() { [ -z "$(squeue -h -j "$1" -o %i 2>/dev/null)" ]; }
+job_pending() { squeue -h -j "$1" -o %T 2>/dev/null | grep -qx PENDING; }
 ticks_after_resume() { [ "$(sed -n '/resumed from/,$p' "$log" 2>/dev/null | grep -c '^tick ')" -ge "$1" ]; }
 step "a training requeued while it runs (scontrol requeue)"
 (cd "$src" && PROFILE=tiny OUT="$tmp/interrupted" BUILD="$build" scripts/slurm/submit.sh \
   --only=train "$longer") >"$tmp/interrupted.log" 2>&1 || { cat "$tmp/interrupted.log"; fail "submit"; }
 job="$(grep -o 'train *job [0-9]*' "$tmp/interrupted.log" | awk '{print $3}')"
-wait_for 240 grep -q "^tick 1 " "$log" || fail "the training did not start"
+wait_for 240 grep -qs "^tick 1 " "$log" || fail "the training did not start"
 scontrol requeue "$job"
 echo "requeued job $job"
-wait_for 240 grep -q "resumed from .* at step" "$log" ||
+# Slurm holds a requeued job for a while (its begin time); start it as soon as it is pending again.
+wait_for 60 job_pending "$job" || fail "the requeued job is not pending"
+scontrol update JobId="$job" StartTime=now
+wait_for 240 grep -qs "resumed from .* at step" "$log" ||
   { cat "$log"; tail -n 30 "$tmp"/interrupted/logs/*; fail "the requeued job did not resume"; }
 grep "stopped by SIGTERM at step" "$log" || { cat "$log"; fail "the ranks did not stop on SIGTERM"; }
 grep "resumed from" "$log"
@@ -168,7 +173,7 @@ for pid in $(pgrep -f "tools/train .*$tmp/interrupted/run" || true); do
 done
 [ -n "$killed" ] || fail "no rank 1 process found to kill"
 killed_at="$(date +%s)"
-wait_for 90 test -z "$(squeue -h -j "$job" -o %i)" || fail "the job hangs after a rank was killed"
+wait_for 90 job_gone "$job" || fail "the job hangs after a rank was killed"
 echo "job ended $(( $(date +%s) - killed_at )) s after kill -9 of rank 1 (pid $killed)"
 scontrol show job -o "$job" | grep -q "JobState=FAILED" || { scontrol show job "$job"; fail "not FAILED"; }
 grep -h "train failed" "$tmp"/interrupted/logs/3dgh-train-*.log || fail "no clear message"
