@@ -41,6 +41,7 @@ find_package(GTest REQUIRED)
 find_package(benchmark QUIET)
 
 enable_testing()
+add_subdirectory(viewer)  # first: libcore and the tests need where the page bundle goes
 add_subdirectory(libcore)
 add_subdirectory(tools)
 add_subdirectory(tests)

@@ -56,6 +56,11 @@ gh_module(geom TORCH DEPS core_base core_templates)
 gh_module(model TORCH DEPS core_base core_templates core_splat core_geom core_teacher)
 gh_module(eval TORCH DEPS core_base)
 gh_module(app TORCH DEPS core_model core_eval core_teacher core_splat)
+# Where this build puts the viewer page (one of the places `--viewer` looks). No torch in that
+# file: it skips the shared precompiled header, whose flags must not differ.
+set_source_files_properties(app/viewer.cpp TARGET_DIRECTORY core_app_obj PROPERTIES
+                            COMPILE_DEFINITIONS GH_VIEWER_BUNDLE_DIR="${GH_VIEWER_DIST}"
+                            SKIP_PRECOMPILE_HEADERS ON)
 
 # The shared library links the external dependencies only (module archives are inside it).
 list(FILTER GH_MODULE_DEPS EXCLUDE REGEX "^core_")

@@ -44,3 +44,28 @@ if(tool_tests)
   add_dependencies(test_tools ${GH_TOOL_TARGETS})
   gtest_discover_tests(test_tools DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900)
 endif()
+
+# The viewer page in headless Chromium: a tiny trained generator (in process), the built render and
+# swap tools with --viewer, viewer/test/drive.mjs to drive the browser. Skips when there is no
+# browser or the page could not be built.
+file(GLOB viewer_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/viewer/*_test.cpp)
+if(viewer_tests)
+  add_executable(test_viewer ${viewer_tests} ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/test_util.cpp)
+  target_include_directories(test_viewer PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(test_viewer PRIVATE core_app GTest::gtest)
+  if(GH_VIEWER_BUILT)
+    set(viewer_built 1)
+  else()
+    set(viewer_built 0)
+  endif()
+  target_compile_definitions(test_viewer PRIVATE
+      GH_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GH_BINARY_DIR="${PROJECT_BINARY_DIR}"
+      GH_TOOLS_DIR="${PROJECT_BINARY_DIR}/tools" GH_NODE="${GH_NODE}"
+      GH_VIEWER_BUILT=${viewer_built})
+  target_precompile_headers(test_viewer REUSE_FROM gh_torch_pch)
+  set_target_properties(test_viewer PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+  target_compile_options(test_viewer PRIVATE -fPIC)
+  add_dependencies(test_viewer render swap gh_viewer)
+  gtest_discover_tests(test_viewer DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+endif()

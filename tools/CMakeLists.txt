@@ -8,4 +8,7 @@ foreach(tool ${GH_TOOLS})
   target_link_libraries(${tool} PRIVATE core CLI11::CLI11)
   list(APPEND tool_targets ${tool})
 endforeach()
+# render and swap copy the viewer page for --viewer: build it with them.
+add_dependencies(render gh_viewer)
+add_dependencies(swap gh_viewer)
 set(GH_TOOL_TARGETS ${tool_targets} PARENT_SCOPE)

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "app/head_renderer.h"
+#include "app/viewer.h"
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/log.h"
@@ -482,6 +483,7 @@ void RenderOptions::Check() const {
   GH_CHECK_OPTION(eval_cameras >= 1, "eval_cameras", "must be >= 1");
   GH_CHECK_OPTION(metric_res >= 16 && metric_res <= 1024, "metric_res", "must lie in [16, 1024]");
   ParseSeedList(eval_seeds, "eval_seeds");
+  if (viewer) RequireViewerBundle();
 }
 
 void RunRender(const RenderOptions& o) {
@@ -497,6 +499,7 @@ void RunRender(const RenderOptions& o) {
   std::vector<Camera> cams;
   for (double yaw : yaws) cams.push_back(OrbitCamera(yaw, o.pitch));
   std::vector<Image> sheet_cells;
+  std::vector<ViewerHead> viewer_heads;
   Progress progress("heads", static_cast<long>(seeds.size()));
   for (uint32_t seed : seeds) {
     const fs::path dir = out_dir / SeedDirName(seed);
@@ -514,7 +517,10 @@ void RunRender(const RenderOptions& o) {
     sheet_cells.insert(sheet_cells.end(), rgb_row.begin(), rgb_row.end());
     sheet_cells.insert(sheet_cells.end(), seg_row.begin(), seg_row.end());
     sheet_cells.insert(sheet_cells.end(), normal_row.begin(), normal_row.end());
-    WriteExports(dir, renderer, out, 0, o.ply, o.mesh);
+    WriteExports(dir, renderer, out, 0, o.ply || o.viewer, o.mesh);
+    viewer_heads.push_back({"seed " + std::to_string(seed), seed, seed, o.cfg,
+                            dir / "gaussians_all.ply", dir / "gaussians_face.ply",
+                            dir / "gaussians_hair.ply"});
     if (o.turntable > 0) {
       const fs::path frames = dir / "turntable";
       fs::create_directories(frames);
@@ -541,6 +547,8 @@ void RunRender(const RenderOptions& o) {
   for (auto& cell : sheet_cells) cell = ResizeBilinear(cell, thumb, thumb);
   WriteImage((out_dir / "contact_sheet.png").string(),
              MakeGrid(sheet_cells, static_cast<int>(yaws.size()), 2, 1.0f));
+  if (o.viewer)
+    WriteViewer(out_dir, "render", renderer.snapshot(), OrbitCamera(0, o.pitch), viewer_heads);
   if (!o.metrics.empty()) RunMetrics(o, renderer);
   LogInfo("wrote %zu heads to %s (contact_sheet.png) in %s", seeds.size(), o.out.c_str(),
           FormatDuration(timer.Seconds()).c_str());
@@ -559,6 +567,7 @@ void SwapOptions::Check() const {
                   "interpolate", "must be hair or face");
   GH_CHECK_OPTION(steps >= 2 && steps <= 64, "steps", "must lie in [2, 64]");
   if (!pairs.empty()) RequireFile(pairs, "pairs file");
+  if (viewer) RequireViewerBundle();
 }
 
 namespace {
@@ -599,6 +608,7 @@ void RunSwap(const SwapOptions& o) {
   const auto pairs = o.pairs.empty()
                          ? std::vector<std::pair<uint32_t, uint32_t>>{{o.face_seed, o.hair_seed}}
                          : ReadPairs(o.pairs);
+  std::vector<ViewerHead> viewer_heads;
   Progress progress("pairs", static_cast<long>(pairs.size()));
   for (const auto& [face_seed, hair_seed] : pairs) {
     char name[64];
@@ -611,32 +621,42 @@ void RunSwap(const SwapOptions& o) {
     std::vector<Image> cells;
     // Row per subject: the face seed as generated, the hair seed as generated, then the swap per
     // omega.
+    // With --viewer every row's Gaussians are exported: the page shows each head it lists.
     auto add_row = [&](const torch::Tensor& w_hair, const torch::Tensor& w_face, double omega,
-                       const std::string& prefix, bool write) {
+                       const std::string& prefix, bool swap_row, uint32_t row_face,
+                       uint32_t row_hair, const std::string& title) {
       auto out = renderer.Synthesize(w_hair, w_face, omega);
+      if (o.viewer || (o.ply && swap_row)) {
+        const std::string stem = prefix + "_gaussians_";
+        for (const char* part : {"all", "hair", "face"}) {
+          WriteGaussianPly((dir / (stem + part + ".ply")).string(),
+                           renderer.ExportGaussians(out, 0, part));
+        }
+        viewer_heads.push_back({title, row_face, row_hair, omega, dir / (stem + "all.ply"),
+                                dir / (stem + "face.ply"), dir / (stem + "hair.ply")});
+      }
       const auto views = renderer.RenderViews(out, 0, cams, o.res, false);
       for (size_t k = 0; k < views.size(); ++k) {
         cells.push_back(views[k].rgb);
-        if (write) {
-          WriteImage((dir / (prefix + "_" + YawName(yaws[k]) + "_rgb.png")).string(), views[k].rgb);
-          WriteImage((dir / (prefix + "_" + YawName(yaws[k]) + "_seg.png")).string(),
-                     ColorizeSegmentation(views[k].seg));
-        }
+        WriteImage((dir / (prefix + "_" + YawName(yaws[k]) + "_rgb.png")).string(), views[k].rgb);
+        WriteImage((dir / (prefix + "_" + YawName(yaws[k]) + "_seg.png")).string(),
+                   ColorizeSegmentation(views[k].seg));
       }
       return out;
     };
-    add_row(wh_face, wf_face, 1.0, "face_source", true);
-    add_row(wh_hair, wf_hair, 1.0, "hair_source", true);
+    const std::string face_name = "seed " + std::to_string(face_seed);
+    const std::string hair_name = "seed " + std::to_string(hair_seed);
+    add_row(wh_face, wf_face, 1.0, "face_source", false, face_seed, face_seed,
+            face_name + " (face source)");
+    add_row(wh_hair, wf_hair, 1.0, "hair_source", false, hair_seed, hair_seed,
+            hair_name + " (hair source)");
     for (double omega : omegas) {
       char prefix[32];
       std::snprintf(prefix, sizeof(prefix), "swap_cfg%.2f", omega);
-      auto out = add_row(wh_hair, wf_face, omega, prefix, true);
-      if (o.ply) {
-        for (const char* part : {"all", "hair", "face"}) {
-          WriteGaussianPly((dir / (std::string(prefix) + "_gaussians_" + part + ".ply")).string(),
-                           renderer.ExportGaussians(out, 0, part));
-        }
-      }
+      char title[96];
+      std::snprintf(title, sizeof(title), "face %u + hair %u, omega %.2f", face_seed, hair_seed,
+                    omega);
+      add_row(wh_hair, wf_face, omega, prefix, true, face_seed, hair_seed, title);
     }
     WriteImage((dir / "swap_grid.png").string(),
                MakeGrid(cells, static_cast<int>(yaws.size()), 2, 1.0f));
@@ -666,6 +686,17 @@ void RunSwap(const SwapOptions& o) {
     progress.Step();
   }
   progress.Finish();
+  if (o.viewer) {
+    // A seed met in several pairs was exported in each pair's folder: list it once.
+    std::vector<ViewerHead> unique;
+    for (const ViewerHead& h : viewer_heads) {
+      const bool seen = std::any_of(unique.begin(), unique.end(), [&](const ViewerHead& u) {
+        return u.face_seed == h.face_seed && u.hair_seed == h.hair_seed && u.omega == h.omega;
+      });
+      if (!seen) unique.push_back(h);
+    }
+    WriteViewer(out_dir, "swap", renderer.snapshot(), OrbitCamera(0, o.pitch), unique);
+  }
   LogInfo("wrote %zu swaps to %s in %s", pairs.size(), o.out.c_str(),
           FormatDuration(timer.Seconds()).c_str());
 }

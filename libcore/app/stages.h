@@ -17,6 +17,7 @@ struct RenderOptions {
   double cfg = 1.0;                      // CFG factor omega of the hair branch (1 = conditional)
   bool ply = false;                      // write 3DGS .ply files (all, hair, face) per seed
   bool mesh = false;                     // write the hair and face meshes (OBJ) per seed
+  bool viewer = false;                   // write viewer/index.html showing the .ply (implies ply)
   bool normals = true;                   // render the hair-mesh normal map per view
   std::string device = "cpu";            // torch device (the rasterizers run on the CPU)
   int threads = 2;                       // CPU threads
@@ -35,7 +36,7 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RenderOptions, network, seeds, o
                                                 turntable, pitch, res, cfg, ply, mesh, normals,
                                                 device, threads, metrics, data, num_samples,
                                                 feature_net, id_net, eval_seeds, eval_cameras,
-                                                metric_res)
+                                                metric_res, viewer)
 void RunRender(const RenderOptions& options);
 
 struct SwapOptions {
@@ -52,13 +53,14 @@ struct SwapOptions {
   std::string interpolate;     // "", "hair" or "face": lerp that latent from face_seed to hair_seed
   int steps = 5;               // images of an interpolation strip
   bool ply = false;            // write 3DGS .ply files of every swap
+  bool viewer = false;         // write viewer/index.html; exports every row's .ply (implies ply)
   std::string device = "cpu";  // torch device (the rasterizers run on the CPU)
   int threads = 2;             // CPU threads
   void Check() const;
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(SwapOptions, network, face_seed, hair_seed, pairs,
                                                 cfg, out, trunc, yaws, pitch, res, interpolate,
-                                                steps, ply, device, threads)
+                                                steps, ply, device, threads, viewer)
 void RunSwap(const SwapOptions& options);
 
 }  // namespace gh

@@ -115,6 +115,15 @@ TEST(PipelineTest, TinyProfileRunsEveryStageAndRerunsOnlyWhatIsStale) {
   }
   ExpectFile(out / "swap" / "face0000_hair0002" / "swap_grid.png");
   ExpectFile(out / "swap" / "face0000_hair0002" / "lerp_hair.png");
+  // The viewer pages, when this build has the page bundle (it needs Node.js).
+  if (fs::is_regular_file(fs::path(GH_BINARY_DIR) / "viewer" / "dist" / "index.html")) {
+    for (const char* stage : {"render", "swap"}) {
+      ExpectFile(out / stage / "viewer" / "index.html");
+      ExpectFile(out / stage / "viewer" / "heads.json");
+    }
+    ExpectFile(out / "swap" / "face0000_hair0002" / "face_source_gaussians_all.ply");
+    EXPECT_NE(log.find("python3 -m http.server"), std::string::npos);
+  }
   // 8. evaluation: metrics appended to the run folder, in the built-in feature space
   const Json fd = LastJsonLine(out / "run" / "metric-fd_builtin.jsonl");
   for (const char* k :

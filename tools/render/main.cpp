@@ -20,6 +20,8 @@ int main(int argc, char** argv) {
   app.add_option("--cfg", o.cfg, "CFG factor omega of the hair branch")->capture_default_str();
   app.add_flag("--ply,!--no-ply", o.ply, "write 3DGS .ply files (all, hair, face)");
   app.add_flag("--mesh,!--no-mesh", o.mesh, "write the hair and face meshes (OBJ)");
+  app.add_flag("--viewer", o.viewer,
+               "write viewer/index.html, a 3D viewer of the .ply files (implies --ply)");
   app.add_flag("--normals,!--no-normals", o.normals, "render hair-mesh normal maps");
   app.add_option("--device", o.device, "cpu or cuda")->capture_default_str();
   app.add_option("--threads", o.threads, "CPU threads (0 = all)")->capture_default_str();

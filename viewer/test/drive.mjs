@@ -3,7 +3,8 @@
 // saves screenshots and a report. The checks on the pictures are the caller's (a GoogleTest).
 //
 //   node drive.mjs SPEC.json OUT_DIR
-// SPEC: {"chromium": path, "viewport": [w, h], "pages": [{"name", "root", "path",
+// SPEC: {"chromium": path, "viewport": [w, h], "canvas": css (default #view),
+//        "pages": [{"name", "root", "path",
 //        "actions": [{"shot": name} | {"select": [css, value]} | {"click": css} |
 //                    {"check": [css, bool]}]}]}
 // A "shot" waits until the page says ready (or error), then saves NAME.png, the canvas's centred
@@ -49,7 +50,7 @@ async function waitSettled(page, timeoutMs) {
 
 async function shot(page, name, outDir) {
   await waitSettled(page, spec.timeout_ms || 60000);
-  const box = await page.locator('#view').boundingBox();
+  const box = await page.locator(spec.canvas || '#view').boundingBox();
   const side = Math.round(box.height);
   const clip = { x: Math.round(box.x + (box.width - side) / 2), y: Math.round(box.y),
     width: side, height: side };
