@@ -67,5 +67,9 @@ if(viewer_tests)
   set_target_properties(test_viewer PROPERTIES POSITION_INDEPENDENT_CODE OFF)
   target_compile_options(test_viewer PRIVATE -fPIC)
   add_dependencies(test_viewer render swap gh_viewer)
-  gtest_discover_tests(test_viewer DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+  # One CTest test for the whole executable: its tests share one browser run (about a minute), which
+  # per-test discovery would repeat for each. Skipped tests (no browser) make CTest report a skip.
+  add_test(NAME ViewerTest.InChromium COMMAND test_viewer)
+  set_tests_properties(ViewerTest.InChromium PROPERTIES TIMEOUT 600 LABELS browser
+                       SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endif()

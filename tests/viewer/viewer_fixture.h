@@ -22,6 +22,9 @@ using Json = nlohmann::json;
 constexpr int kViewRes = 256;      // our renders and the square the tests cut from the canvas
 constexpr int kCanvasWidth = 320;  // the canvas is wider than high: the field of view is vertical
 constexpr int kPanelWidth = 240;   // viewer/src/style.css
+// three.js OrbitControls turn by 2 pi per canvas height dragged: 1/8 of it is 45 degrees of yaw
+// (a drag to the left moves the camera toward +x, our positive yaw).
+constexpr int kOrbitDragPx = kViewRes / 8;
 
 // A tiny generator trained for three steps (as tests/app/app_test.cpp) on the test inputs, but with
 // a hair template that covers the scalp only, as real ones do (the test one reaches over the face:

@@ -88,21 +88,27 @@ void ViewerTest::Prepare() {
   }
   const char* env = std::getenv("GH_CHROMIUM");
   const std::string chromium = env && *env ? env : "/usr/bin/chromium";
+  if (!fs::exists(chromium)) {
+    *skip_ = "no Chromium at " + chromium + " (scripts/install-deps.sh installs Debian's chromium)";
+    return;
+  }
   fs::remove_all(*root_);
   fs::create_directories(*root_);
   const fs::path run = test::TrainTinyGenerator(*root_ / "train");
   int rc = 0;
-  const std::string common = " --network '" + run.string() + "' --yaws 0 --res " +
+  const std::string common = " --network '" + run.string() + "' --res " +
                              std::to_string(test::kViewRes) + " --threads 2 --viewer";
+  // Yaw 45 too: the page's orbit is checked against it.
   std::string log = test::RunTool(
-      "render", "--seeds 0-1 --no-normals --out '" + (*root_ / "render").string() + "'" + common,
+      "render",
+      "--seeds 0-1 --yaws 0,45 --no-normals --out '" + (*root_ / "render").string() + "'" + common,
       &rc);
   if (rc != 0) Fail("render --viewer failed: " + log);
   if (log.find("python3 -m http.server") == std::string::npos) Fail("render log: " + log);
-  log = test::RunTool(
-      "swap",
-      "--face-seed 0 --hair-seed 1 --cfg 0,1 --out '" + (*root_ / "swap").string() + "'" + common,
-      &rc);
+  log = test::RunTool("swap",
+                      "--face-seed 0 --hair-seed 1 --cfg 0,1 --yaws 0 --out '" +
+                          (*root_ / "swap").string() + "'" + common,
+                      &rc);
   if (rc != 0) Fail("swap --viewer failed: " + log);
 
   // Controls: the same head made wrong in ways a viewer or an exporter could get it wrong.
@@ -149,7 +155,12 @@ void ViewerTest::Prepare() {
                                   shot("hair_hidden"),
                                   {{"check", {"#hide-hair", false}}},
                                   {{"check", {"#hide-face", true}}},
-                                  shot("face_hidden")}));
+                                  shot("face_hidden"),
+                                  {{"check", {"#hide-face", false}}},
+                                  {{"drag", {-test::kOrbitDragPx, 0}}},
+                                  shot("orbit"),
+                                  {{"click", "#home"}},
+                                  shot("home_again")}));
   pages.push_back(page("swap", {shot("swap_face_source"),
                                 {{"select", {"#hair", "1"}}},
                                 shot("swap_omega1"),
@@ -243,6 +254,17 @@ TEST_F(ViewerTest, HomeViewMatchesOurYaw0RenderAndTheControlsDoNot) {
     std::printf("PSNR %s vs %s: %.2f dB\n", shot.c_str(), file.c_str(), p);
     EXPECT_GT(p, kMinPsnrDb) << shot;
   }
+}
+
+TEST_F(ViewerTest, OrbitingTurnsTheHeadAsOurYawAndHomeComesBack) {
+  const Image yaw45 = Ours("render/seed0000/yaw+045_rgb.png");
+  const double orbit_psnr = test::Psnr(ShotImage("orbit"), yaw45);
+  const double home_psnr = test::Psnr(ShotImage("home"), yaw45);
+  std::printf("after a 45-degree drag: PSNR vs our yaw+045_rgb.png %.2f dB (home view: %.2f dB)\n",
+              orbit_psnr, home_psnr);
+  EXPECT_GT(orbit_psnr, kMinPsnrDb);
+  EXPECT_LT(home_psnr, kMinPsnrDb);
+  EXPECT_GT(test::Psnr(ShotImage("home_again"), ShotImage("home")), 45.0);
 }
 
 TEST_F(ViewerTest, AnotherHairstyleChangesTheHairAndKeepsTheFace) {

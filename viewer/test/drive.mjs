@@ -6,7 +6,8 @@
 // SPEC: {"chromium": path, "viewport": [w, h], "canvas": css (default #view),
 //        "pages": [{"name", "root", "path",
 //        "actions": [{"shot": name} | {"select": [css, value]} | {"click": css} |
-//                    {"check": [css, bool]}]}]}
+//                    {"check": [css, bool]} | {"drag": [dx, dy]}]}]}
+// A drag presses the left button at the canvas centre and moves by (dx, dy) pixels (an orbit).
 // A "shot" waits until the page says ready (or error), then saves NAME.png, the canvas's centred
 // square (the size of the canvas height), and NAME_page.png, the whole page.
 // Exit codes: 0 report written, 77 the browser cannot start (the reason on stderr), 1 otherwise.
@@ -100,6 +101,13 @@ async function runPage(browser, p, report) {
         await page.click(a.click);
       } else if (a.check) {
         await page.setChecked(a.check[0], a.check[1]);
+      } else if (a.drag) {
+        const box = await page.locator(spec.canvas || '#view').boundingBox();
+        const [x, y] = [box.x + box.width / 2, box.y + box.height / 2];
+        await page.mouse.move(x, y);
+        await page.mouse.down();
+        await page.mouse.move(x + a.drag[0], y + a.drag[1], { steps: 4 });
+        await page.mouse.up();
       }
     }
   } catch (e) {
