@@ -34,10 +34,9 @@ fs::path FindViewerBundle(std::vector<fs::path>* searched) {
   if (const char* env = std::getenv("GH_VIEWER_BUNDLE"); env && *env) {
     candidates.emplace_back(env);
   }
-  // Tools live in <build>/tools/, the bundle in <build>/viewer/: found after the build folder
-  // moved.
+  // Tools live in <build>/tools/, the page in <build>/viewer/dist/: found after the build moved.
   if (const fs::path exe_dir = ExecutableDir(); !exe_dir.empty()) {
-    candidates.push_back(exe_dir.parent_path() / "viewer");
+    candidates.push_back(exe_dir.parent_path() / "viewer" / "dist");
   }
 #ifdef GH_VIEWER_BUNDLE_DIR
   candidates.emplace_back(GH_VIEWER_BUNDLE_DIR);

@@ -20,8 +20,8 @@ struct ViewerHead {
   fs::path all_ply, face_ply, hair_ply;
 };
 
-// The folder of the built page (index.html and assets/): $GH_VIEWER_BUNDLE if set, else viewer/
-// beside the tools' folder (<build>/viewer), else the build folder this library was compiled for.
+// The folder of the built page (index.html and assets/): $GH_VIEWER_BUNDLE if set, else
+// viewer/dist beside the tools' folder (<build>/viewer/dist), else the one this build made.
 // Empty when none holds an index.html; `searched` gets the folders looked at.
 fs::path FindViewerBundle(std::vector<fs::path>* searched = nullptr);
 // Throws OptionError("viewer", ...) saying where it looked and how to build the page.
