@@ -160,7 +160,9 @@ void ViewerTest::Prepare() {
                                   {{"drag", {-test::kOrbitDragPx, 0}}},
                                   shot("orbit"),
                                   {{"click", "#home"}},
-                                  shot("home_again")}));
+                                  shot("home_again"),
+                                  {{"click", "#heads li:nth-child(2) button"}},
+                                  shot("seed1")}));
   pages.push_back(page("swap", {shot("swap_face_source"),
                                 {{"select", {"#hair", "1"}}},
                                 shot("swap_omega1"),
@@ -244,6 +246,10 @@ TEST_F(ViewerTest, HomeViewMatchesOurYaw0RenderAndTheControlsDoNot) {
                 test::ForegroundArea(ShotImage(control)));
     EXPECT_LT(p, kMinPsnrDb) << control << " would pass the threshold";
   }
+  // Seed 1 picked in the list of heads.
+  const double seed1_psnr = test::Psnr(ShotImage("seed1"), Ours("render/seed0001/yaw+000_rgb.png"));
+  std::printf("PSNR seed 1 (picked in the list) vs its yaw+000_rgb.png: %.2f dB\n", seed1_psnr);
+  EXPECT_GT(seed1_psnr, kMinPsnrDb);
   // The swap page's views agree with swap's own renders of the same heads.
   const fs::path swap_dir = *root_ / "swap" / "face0000_hair0001";
   for (const auto& [shot, file] :

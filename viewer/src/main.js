@@ -42,7 +42,17 @@ class Viewer {
     for (const id of ['hide-hair', 'hide-face']) {
       $(id).addEventListener('change', () => this.applyVisibility());
     }
-    $('home').addEventListener('click', () => this.scene.goHome());
+    $('home').addEventListener('click', () => {
+      this.unsettle();
+      this.scene.goHome();
+    });
+    // A new camera needs a new splat order: not ready until the frames drawn settle again.
+    this.scene.controls.addEventListener('change', () => this.unsettle());
+  }
+
+  unsettle() {
+    if (document.body.dataset.state !== 'error') setState('loading');
+    this.scene.stableFrames = 0;
   }
 
   buildLists() {
@@ -142,8 +152,7 @@ class Viewer {
       `${part('hair', hair)})`;
     info.shown = { total: shown, face: face.mesh.visible ? face.count : 0,
       hair: hair.mesh.visible ? hair.count : 0 };
-    if (document.body.dataset.state !== 'error') setState('loading');
-    this.scene.stableFrames = 0;
+    this.unsettle();
     this.scene.requestFrame();
   }
 
