@@ -37,6 +37,7 @@ find_package(OpenMP REQUIRED)
 find_package(CGAL REQUIRED)
 find_package(OpenMesh CONFIG REQUIRED)  # CONFIG: CGAL ships a FindOpenMesh that would shadow it
 find_package(Torch REQUIRED)
+include(cmake/cuda.cmake)
 find_package(GTest REQUIRED)
 find_package(benchmark QUIET)
 

@@ -27,10 +27,27 @@ function(gh_module name)
   if(M_TORCH)
     target_precompile_headers(core_${name}_obj REUSE_FROM gh_torch_pch)
   endif()
-  add_library(core_${name} STATIC $<TARGET_OBJECTS:core_${name}_obj>)
+  set(objects $<TARGET_OBJECTS:core_${name}_obj>)
+  # CUDA kernels of the module (NAME/cuda/*.cu): compiled whenever nvcc exists, linked with GH_CUDA.
+  file(GLOB cuda_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/cuda/*.cu)
+  if(cuda_srcs AND GH_NVCC_FOUND)
+    add_library(core_${name}_cuda OBJECT ${cuda_srcs})
+    target_include_directories(core_${name}_cuda PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+    # Kernels are plain C++/CUDA (no torch): -Xcompiler passes the project's warnings through.
+    target_compile_options(core_${name}_cuda PRIVATE --expt-relaxed-constexpr -lineinfo
+                           -Xcompiler=-Wall,-Wno-unused-parameter)
+    set_target_properties(core_${name}_cuda PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
+    if(GH_CUDA)
+      list(APPEND objects $<TARGET_OBJECTS:core_${name}_cuda>)
+      list(APPEND deps CUDA::cudart_static)
+    else()
+      add_dependencies(core_${name}_obj core_${name}_cuda)  # built (checked) in every build
+    endif()
+  endif()
+  add_library(core_${name} STATIC ${objects})
   target_include_directories(core_${name} PUBLIC ${includes})
   target_link_libraries(core_${name} PUBLIC ${deps})
-  set(GH_MODULE_OBJECTS ${GH_MODULE_OBJECTS} $<TARGET_OBJECTS:core_${name}_obj> PARENT_SCOPE)
+  set(GH_MODULE_OBJECTS ${GH_MODULE_OBJECTS} ${objects} PARENT_SCOPE)
   set(GH_MODULE_DEPS ${GH_MODULE_DEPS} ${deps} PARENT_SCOPE)
 endfunction()
 
@@ -56,6 +73,23 @@ gh_module(geom TORCH DEPS core_base core_templates)
 gh_module(model TORCH DEPS core_base core_templates core_splat core_geom core_teacher)
 gh_module(eval TORCH DEPS core_base)
 gh_module(app TORCH DEPS core_model core_eval core_teacher core_splat)
+
+# Without GH_CUDA but with nvcc: the LibTorch glue of the CUDA branches (*_cuda.cpp, and the
+# dispatching files, whose CUDA branches are compiled only under GH_WITH_CUDA) is compiled here
+# against whichever LibTorch was found, so a glue error shows on CPU-only machines too. Never
+# linked: the CUDA stream accessor is a stand-in there (base/cuda_stream.h).
+if(GH_NVCC_FOUND AND NOT GH_CUDA)
+  # The dispatching files too, so their GH_WITH_CUDA branches are compiled.
+  file(GLOB glue_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*_cuda.cpp)
+  list(APPEND glue_srcs ${CMAKE_CURRENT_SOURCE_DIR}/splat/render.cpp
+       ${CMAKE_CURRENT_SOURCE_DIR}/geom/mesh_raster.cpp)
+  add_library(gh_cuda_glue_check OBJECT ${glue_srcs})
+  target_include_directories(gh_cuda_glue_check PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                             ${CMAKE_CURRENT_BINARY_DIR}/generated)
+  target_link_libraries(gh_cuda_glue_check PRIVATE ${GH_EXTERNAL_DEPS} ${TORCH_LIBRARIES})
+  target_compile_definitions(gh_cuda_glue_check PRIVATE GH_WITH_CUDA GH_CUDA_COMPILE_CHECK)
+  add_dependencies(core_splat_obj gh_cuda_glue_check)
+endif()
 
 # The shared library links the external dependencies only (module archives are inside it).
 list(FILTER GH_MODULE_DEPS EXCLUDE REGEX "^core_")

@@ -3,14 +3,21 @@
 #include <string>
 
 #include "base/error.h"
+#include "geom/mesh_raster_cuda.h"
 
 namespace gh {
 namespace {
 
-void RequireCpu(const torch::Tensor& tensor, const std::string& name) {
-  if (!tensor.device().is_cpu()) {
+[[maybe_unused]] constexpr const char* kNoCudaBuild =
+    "RenderMeshLabels: the vertices are CUDA tensors but this build has no CUDA kernels "
+    "(configure with a CUDA LibTorch and nvcc, GH_CUDA=ON), or use the CPU";
+
+// Every mesh tensor on `device` (that of mesh 0's vertices): the CPU, or CUDA in a CUDA build.
+void RequireDevice(const torch::Tensor& tensor, const std::string& name,
+                   const torch::Device& device) {
+  if (tensor.device() != device) {
     throw Error("RenderMeshLabels: '" + name + "' is on " + tensor.device().str() +
-                "; the mesh rasterizer runs on the CPU: move it with .cpu() first");
+                " but mesh 0's vertices are on " + device.str() + "; move them to one device");
   }
 }
 
@@ -63,8 +70,21 @@ class RenderLabelsFunction : public torch::autograd::Function<RenderLabelsFuncti
     const int64_t num_vertices = vertices.size(1);
     const int64_t num_faces = faces.size(0);
     torch::Tensor v64 = vertices.detach().to(torch::kFloat64).contiguous();
-    torch::Tensor wfc = world_from_cam.to(torch::kFloat64).contiguous();
-    torch::Tensor kn = k_norm.to(torch::kFloat64).contiguous();
+    ctx->saved_data["dtype"] = static_cast<int64_t>(vertices.scalar_type());
+    if (v64.is_cuda()) {
+#if defined(GH_WITH_CUDA)
+      geom::MeshCudaForward r = geom::RenderLabelsForwardCuda(
+          v64, faces, face_label, world_from_cam, k_norm, width, height);
+      ctx->save_for_backward(
+          {v64, faces, face_label, r.cam_from_world, r.k_pixels, r.face_ids, r.screen, r.image});
+      ctx->saved_data["cuda"] = true;
+      return r.image;
+#else
+      throw Error(kNoCudaBuild);
+#endif
+    }
+    torch::Tensor wfc = world_from_cam.to(torch::kCPU, torch::kFloat64).contiguous();
+    torch::Tensor kn = k_norm.to(torch::kCPU, torch::kFloat64).contiguous();
     auto wfc_a = wfc.accessor<double, 3>();
     auto kn_a = kn.accessor<double, 3>();
     Eigen::MatrixX3i faces_eigen(num_faces, 3);
@@ -98,7 +118,6 @@ class RenderLabelsFunction : public torch::autograd::Function<RenderLabelsFuncti
       }
     }
     ctx->save_for_backward({v64, faces, face_label, wfc, kn, face_ids, screen_all, image});
-    ctx->saved_data["dtype"] = static_cast<int64_t>(vertices.scalar_type());
     return image;
   }
 
@@ -112,6 +131,21 @@ class RenderLabelsFunction : public torch::autograd::Function<RenderLabelsFuncti
     const torch::Tensor& face_ids = saved[5];
     const torch::Tensor& screen_all = saved[6];
     const torch::Tensor& image = saved[7];
+    const auto dtype = static_cast<torch::ScalarType>(ctx->saved_data["dtype"].toInt());
+    if (ctx->saved_data.count("cuda")) {
+#if defined(GH_WITH_CUDA)
+      geom::MeshCudaForward r{image, face_ids, screen_all, wfc, kn};
+      return {geom::RenderLabelsBackwardCuda(v64, faces, r, grad_outputs[0]).to(dtype),
+              torch::Tensor(),
+              torch::Tensor(),
+              torch::Tensor(),
+              torch::Tensor(),
+              torch::Tensor(),
+              torch::Tensor()};
+#else
+      throw Error(kNoCudaBuild);
+#endif
+    }
     const torch::Tensor grad_image = grad_outputs[0].to(torch::kFloat64).contiguous();
     const int64_t batch = v64.size(0);
     const int64_t num_vertices = v64.size(1);
@@ -191,7 +225,6 @@ class RenderLabelsFunction : public torch::autograd::Function<RenderLabelsFuncti
         for (int c = 0; c < 3; ++c) gv[3 * v + c] = grad_world[c];
       }
     }
-    const auto dtype = static_cast<torch::ScalarType>(ctx->saved_data["dtype"].toInt());
     return {grad_vertices.to(dtype), torch::Tensor(), torch::Tensor(), torch::Tensor(),
             torch::Tensor(),         torch::Tensor(), torch::Tensor()};
   }
@@ -204,8 +237,15 @@ torch::Tensor RenderMeshLabels(const std::vector<LabelMesh>& meshes,
                                int width, int height) {
   if (meshes.empty()) throw Error("RenderMeshLabels: no meshes");
   if (width <= 0 || height <= 0) throw Error("RenderMeshLabels: image size must be positive");
-  RequireCpu(world_from_cam, "world_from_cam");
-  RequireCpu(k_norm, "k_norm");
+  const torch::Device device = meshes[0].vertices.device();
+  if (device.is_cuda()) {
+#if !defined(GH_WITH_CUDA)
+    throw Error(kNoCudaBuild);
+#endif
+  } else if (!device.is_cpu()) {
+    throw Error("RenderMeshLabels: mesh 0's vertices are on " + device.str() +
+                "; the mesh rasterizer runs on the CPU or on CUDA devices");
+  }
   const int64_t batch = world_from_cam.size(0);
   if (world_from_cam.dim() != 3 || world_from_cam.size(1) != 4 || world_from_cam.size(2) != 4 ||
       k_norm.dim() != 3 || k_norm.size(0) != batch || k_norm.size(1) != 3 || k_norm.size(2) != 3) {
@@ -216,8 +256,7 @@ torch::Tensor RenderMeshLabels(const std::vector<LabelMesh>& meshes,
   for (size_t m = 0; m < meshes.size(); ++m) {
     const LabelMesh& mesh = meshes[m];
     const std::string name = "mesh " + std::to_string(m);
-    RequireCpu(mesh.vertices, name + " vertices");
-    RequireCpu(mesh.faces, name + " faces");
+    RequireDevice(mesh.vertices, name + " vertices", device);
     if (mesh.vertices.dim() != 3 || mesh.vertices.size(0) != batch || mesh.vertices.size(2) != 3) {
       throw Error("RenderMeshLabels: " + name +
                   " vertices must be [B,V,3] with B = " + std::to_string(batch) + " cameras");
@@ -225,14 +264,15 @@ torch::Tensor RenderMeshLabels(const std::vector<LabelMesh>& meshes,
     if (mesh.faces.dim() != 2 || mesh.faces.size(1) != 3) {
       throw Error("RenderMeshLabels: " + name + " faces must be [F,3]");
     }
-    torch::Tensor faces = mesh.faces.to(torch::kInt64);
+    torch::Tensor faces = mesh.faces.to(device, torch::kInt64);
     if (faces.numel() > 0 &&
         (faces.min().item<int64_t>() < 0 || faces.max().item<int64_t>() >= mesh.vertices.size(1))) {
       throw Error("RenderMeshLabels: " + name + " has face indices outside its vertices");
     }
     all_vertices.push_back(mesh.vertices.to(meshes[0].vertices.scalar_type()));
     all_faces.push_back(faces + offset);
-    all_labels.push_back(torch::full({faces.size(0)}, mesh.label, torch::kFloat32));
+    all_labels.push_back(
+        torch::full({faces.size(0)}, mesh.label, torch::dtype(torch::kFloat32).device(device)));
     offset += mesh.vertices.size(1);
   }
   return RenderLabelsFunction::apply(torch::cat(all_vertices, 1),

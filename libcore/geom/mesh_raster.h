@@ -5,8 +5,9 @@
 // boundaries) into gradients on the screen positions of the owning triangle's vertices, chained
 // through the perspective projection to world positions. See ../shared/notes/geometry.md.
 //
-// CPU only (hand-written kernel): CUDA tensors are refused with a clear gh::Error. Views run in
-// parallel (OpenMP).
+// Hand-written kernels: on the CPU, views in parallel (OpenMP); for vertices on a CUDA device, the
+// kernels of geom/cuda in a CUDA build (GH_WITH_CUDA; a CPU-only build refuses CUDA tensors with a
+// clear gh::Error). Cameras may be on any device; faces are moved to the vertices' device.
 #include <torch/torch.h>
 
 #include <vector>

@@ -4,6 +4,7 @@
 
 #include "base/error.h"
 #include "splat/kernel.h"
+#include "splat/render_cuda.h"
 
 namespace gh {
 
@@ -26,12 +27,13 @@ std::string ShapeOf(const torch::Tensor& t) {
   return s.str();
 }
 
+// Every input on `device` (that of 'means'): the CPU, or a CUDA device in a CUDA build.
 void CheckTensor(const torch::Tensor& t, const char* name, std::vector<int64_t> shape,
-                 torch::ScalarType dtype) {
+                 torch::ScalarType dtype, const torch::Device& device) {
   if (!t.defined()) throw Error(std::string("RenderGaussians: '") + name + "' is undefined");
-  if (!t.device().is_cpu()) {
+  if (t.device() != device) {
     throw Error(std::string("RenderGaussians: '") + name + "' is on " + t.device().str() +
-                "; the splatting kernel runs on the CPU only, move the inputs with .cpu()");
+                " but 'means' is on " + device.str() + "; move every input to one device");
   }
   if (t.scalar_type() != dtype) {
     throw Error(std::string("RenderGaussians: '") + name + "' has dtype " +
@@ -51,6 +53,10 @@ void CheckTensor(const torch::Tensor& t, const char* name, std::vector<int64_t> 
                 ", expected " + expected.str());
   }
 }
+
+[[maybe_unused]] constexpr const char* kNoCudaBuild =
+    "RenderGaussians: the inputs are CUDA tensors but this build has no CUDA kernels (configure "
+    "with a CUDA LibTorch and nvcc, GH_CUDA=ON), or use the CPU";
 
 splat::Inputs MakeInputs(const tensor_list& t) {
   splat::Inputs in;
@@ -84,7 +90,6 @@ class SplatFunction : public torch::autograd::Function<SplatFunction> {
                              torch::Tensor background, const RasterSettings& settings) {
     const splat::Inputs in =
         MakeInputs({means, quats, scales, opacities, features, world_from_cam, k_norm, background});
-    splat::ForwardResult r = splat::Forward(in, settings);
     ctx->save_for_backward({in.means, in.quats, in.scales, in.opacities, in.features,
                             in.world_from_cam, in.k_norm, in.background});
     ctx->saved_data["width"] = static_cast<int64_t>(settings.width);
@@ -92,6 +97,16 @@ class SplatFunction : public torch::autograd::Function<SplatFunction> {
     ctx->saved_data["near_plane"] = settings.near_plane;
     ctx->saved_data["far_plane"] = settings.far_plane;
     ctx->saved_data["eps2d"] = settings.eps2d;
+    if (in.means.is_cuda()) {
+#if defined(GH_WITH_CUDA)
+      splat::CudaForwardResult r = splat::ForwardCuda(in, settings);
+      ctx->saved_data["cuda_state"] = r.state;
+      return {r.features, r.alpha, r.depth_sum};
+#else
+      throw Error(kNoCudaBuild);  // RenderGaussians refuses CUDA tensors before this
+#endif
+    }
+    splat::ForwardResult r = splat::Forward(in, settings);
     ctx->saved_data["compact_ids"] = r.state.compact_ids;
     ctx->saved_data["image_offsets"] = r.state.image_offsets;
     ctx->saved_data["compact_params"] = r.state.compact_params;
@@ -107,6 +122,17 @@ class SplatFunction : public torch::autograd::Function<SplatFunction> {
   static tensor_list backward(AutogradContext* ctx, tensor_list grad_outputs) {
     const auto saved = ctx->get_saved_variables();
     const splat::Inputs in = MakeInputs(saved);
+    if (in.means.is_cuda()) {
+#if defined(GH_WITH_CUDA)
+      const splat::Gradients g = splat::BackwardCuda(
+          in, SettingsFromContext(ctx), ctx->saved_data["cuda_state"].toTensorVector(),
+          grad_outputs[0], grad_outputs[1], grad_outputs[2]);
+      return {g.means,         g.quats,         g.scales,     g.opacities,    g.features,
+              torch::Tensor(), torch::Tensor(), g.background, torch::Tensor()};
+#else
+      throw Error(kNoCudaBuild);
+#endif
+    }
     splat::ForwardState state;
     state.compact_ids = ctx->saved_data["compact_ids"].toTensor();
     state.image_offsets = ctx->saved_data["image_offsets"].toTensor();
@@ -141,17 +167,26 @@ RenderOutput RenderGaussians(const torch::Tensor& means, const torch::Tensor& qu
   if (means.dim() != 3) {
     throw Error("RenderGaussians: 'means' has shape " + ShapeOf(means) + ", expected [B,N,3]");
   }
+  const torch::Device device = means.device();
+  if (device.is_cuda()) {
+#if !defined(GH_WITH_CUDA)
+    throw Error(kNoCudaBuild);
+#endif
+  } else if (!device.is_cpu()) {
+    throw Error("RenderGaussians: 'means' is on " + device.str() +
+                "; the splatting kernels run on the CPU or on CUDA devices");
+  }
   const int64_t b = means.size(0), n = means.size(1);
-  CheckTensor(means, "means", {b, n, 3}, dtype);
-  CheckTensor(quats, "quats", {b, n, 4}, dtype);
-  CheckTensor(scales, "scales", {b, n, 3}, dtype);
-  CheckTensor(opacities, "opacities", {b, n}, dtype);
-  CheckTensor(features, "features", {b, n, -1}, dtype);
+  CheckTensor(means, "means", {b, n, 3}, dtype, device);
+  CheckTensor(quats, "quats", {b, n, 4}, dtype, device);
+  CheckTensor(scales, "scales", {b, n, 3}, dtype, device);
+  CheckTensor(opacities, "opacities", {b, n}, dtype, device);
+  CheckTensor(features, "features", {b, n, -1}, dtype, device);
   const int64_t c = features.size(2);
   if (c < 1) throw Error("RenderGaussians: 'features' needs at least one channel");
-  CheckTensor(world_from_cam, "world_from_cam", {b, 4, 4}, dtype);
-  CheckTensor(k_norm, "k_norm", {b, 3, 3}, dtype);
-  CheckTensor(background, "background", {b, c}, dtype);
+  CheckTensor(world_from_cam, "world_from_cam", {b, 4, 4}, dtype, device);
+  CheckTensor(k_norm, "k_norm", {b, 3, 3}, dtype, device);
+  CheckTensor(background, "background", {b, c}, dtype, device);
   if (b * n > std::numeric_limits<int32_t>::max()) {
     throw Error("RenderGaussians: more than 2^31 Gaussians in one call");
   }

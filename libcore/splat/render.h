@@ -1,9 +1,11 @@
 #pragma once
-// Differentiable 3D Gaussian splatting on the CPU (EWA projection and front-to-back compositing
-// with gsplat's thresholds; ../shared/notes/splatting.md). Forward and backward are hand-written
-// C++ kernels, multithreaded over (image, tile) with OpenMP, wrapped as one LibTorch autograd
-// function.
+// Differentiable 3D Gaussian splatting (EWA projection and front-to-back compositing with
+// gsplat's thresholds; ../shared/notes/splatting.md). Forward and backward are hand-written
+// kernels wrapped as one LibTorch autograd function: C++ multithreaded over (image, tile) with
+// OpenMP on the CPU (kernel.cpp), and CUDA kernels (splat/cuda) for CUDA tensors in a CUDA build.
 #include <torch/torch.h>
+
+#include "splat/thresholds.h"
 
 namespace gh {
 
@@ -28,7 +30,9 @@ struct RenderOutput {
 // (standard deviations, not logs); opacities [B,N] in [0,1]; features [B,N,C], any C >= 1;
 // world_from_cam [B,4,4] OpenCV camera axes; k_norm [B,3,3] intrinsics normalised by the image size
 // (pixel centres at +0.5); background [B,C], composited behind the Gaussians.
-// All tensors on the CPU and of one floating dtype (float32, or float64 for gradient checks).
+// All tensors on one device and of one floating dtype (float32, or float64 for gradient checks):
+// the CPU, or a CUDA device in a CUDA build (GH_WITH_CUDA; the kernels of splat/cuda, the same
+// thresholds and gradients; at most 32 feature channels there).
 // Gradients flow to means, quats, scales, opacities, features and background; the camera is a
 // constant (no gradient to world_from_cam or k_norm).
 RenderOutput RenderGaussians(const torch::Tensor& means, const torch::Tensor& quats,
@@ -36,13 +40,5 @@ RenderOutput RenderGaussians(const torch::Tensor& means, const torch::Tensor& qu
                              const torch::Tensor& features, const torch::Tensor& world_from_cam,
                              const torch::Tensor& k_norm, const torch::Tensor& background,
                              const RasterSettings& settings);
-
-// gsplat's compositing thresholds, shared by the kernel and its tests.
-constexpr double kSplatMinAlpha = 1.0 / 255.0;   // a Gaussian with alpha below this is skipped
-constexpr double kSplatMaxAlpha = 0.99;          // alpha is clamped to this (gradient zero there)
-constexpr double kSplatMinTransmittance = 1e-4;  // compositing stops before T would reach this
-constexpr double kSplatFovClampFraction = 0.3;   // Jacobian clamp: field of view plus 30%
-constexpr double kSplatMaxSigmas = 3.33;         // screen extent bound, in standard deviations
-constexpr int kSplatTileSize = 8;                // pixels per tile side
 
 }  // namespace gh

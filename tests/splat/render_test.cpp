@@ -536,13 +536,20 @@ TEST(SplatRender, RejectsBadInputsWithClearErrors) {
   Scene wrong_bg = s;
   wrong_bg.background = torch::zeros({1, 4});
   expect_error(wrong_bg, "'background' has shape");
-  // A tensor off the CPU (a CUDA one where CUDA exists; the meta device stands in for it here).
+  // A tensor on another device than 'means' (a CUDA one where CUDA exists; else the meta device).
   Scene off_cpu = s;
   off_cpu.features =
       torch::cuda::is_available()
           ? s.features.cuda()
           : torch::empty(s.features.sizes(), s.features.options().device(torch::kMeta));
-  expect_error(off_cpu, "runs on the CPU only");
+  expect_error(off_cpu, "but 'means' is on cpu");
+  Scene all_meta = s;
+  for (torch::Tensor* t :
+       {&all_meta.means, &all_meta.quats, &all_meta.scales, &all_meta.opacities, &all_meta.features,
+        &all_meta.world_from_cam, &all_meta.k_norm, &all_meta.background}) {
+    *t = torch::empty(t->sizes(), t->options().device(torch::kMeta));
+  }
+  expect_error(all_meta, "run on the CPU or on CUDA devices");
   Scene bad_settings = s;
   bad_settings.settings.width = 0;
   EXPECT_THROW(Render(bad_settings), OptionError);

@@ -1,0 +1,160 @@
+// Tile intersection and depth sort: every visible splat is paired with each 16 x 16 tile that its
+// extent ellipse reaches (key: tile << 32 | depth), the pairs are radix-sorted with CUB (stable, so
+// equal depths keep Gaussian order as on the CPU) and each tile's range of pairs is found.
+#include <cub/cub.cuh>
+
+#include "splat/cuda/common.cuh"
+
+namespace gh::splat::cuda {
+namespace {
+
+// Calls visit(tile_in_image) for every tile whose pixel centres the ellipse d^T C d <= extent^2
+// may reach: per row of tiles, the columns of the ellipse cut to the row's band of pixel centres
+// (convex, so one interval), with the CPU's slack (0.01 px, 0.1% on the level). A superset of the
+// CPU's tiles: the extra ones hold only pixels where alpha < 1/255, which compositing skips.
+template <typename T, typename Visit>
+__device__ void ForEachTile(const ScreenSplat<T>& s, int tiles_x, Visit visit) {
+  const T slack = T(0.01);
+  const T a = s.conic_a, b = s.conic_b, c = s.conic_c;
+  const T level = s.extent_sq * T(1.001);
+  const T det = a * c - b * b;
+  const T radius_x = sqrt(level * c / det), radius_y = sqrt(level * a / det);
+  const int ty0 = s.row0 / kTileSize, ty1 = s.row1 / kTileSize;
+  const T dy_right = -b * radius_x / c;  // height of the rightmost point; the leftmost is at -dy
+  for (int ty = ty0; ty <= ty1; ++ty) {
+    int col0 = s.col0, col1 = s.col1;
+    if (ty1 > ty0) {
+      const T lo = DevMax(T(ty * kTileSize) + T(0.5) - slack - s.mean_y, -radius_y);
+      const T hi = DevMin(T(ty * kTileSize + kTileSize) - T(0.5) + slack - s.mean_y, radius_y);
+      if (lo > hi) continue;
+      const T d_right = DevMin(hi, DevMax(lo, dy_right)),
+              d_left = DevMin(hi, DevMax(lo, -dy_right));
+      const T w_right = sqrt(DevMax(T(0), a * level - det * d_right * d_right));
+      const T w_left = sqrt(DevMax(T(0), a * level - det * d_left * d_left));
+      const T x_max = s.mean_x + (-b * d_right + w_right) / a + slack;
+      const T x_min = s.mean_x + (-b * d_left - w_left) / a - slack;
+      col0 = DevMax(col0, static_cast<int>(ceil(x_min - T(0.5))));
+      col1 = DevMin(col1, static_cast<int>(floor(x_max - T(0.5))));
+    }
+    for (int tx = col0 / kTileSize; col0 <= col1 && tx <= col1 / kTileSize; ++tx) {
+      visit(ty * tiles_x + tx);
+    }
+  }
+}
+
+template <typename T>
+__global__ void CountTilesKernel(SplatShape shape, const ScreenSplat<T>* __restrict__ splats,
+                                 int32_t* tile_counts) {
+  const int64_t g = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  if (g >= shape.batch * shape.count) return;
+  const ScreenSplat<T> s = splats[g];
+  int32_t n = 0;
+  if (s.visible) ForEachTile(s, shape.TilesX(), [&](int) { ++n; });
+  tile_counts[g] = n;
+}
+
+template <typename T>
+__global__ void WritePairsKernel(SplatShape shape, const ScreenSplat<T>* __restrict__ splats,
+                                 const int32_t* __restrict__ pair_ends, uint64_t* keys,
+                                 int32_t* gaussians) {
+  const int64_t g = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  if (g >= shape.batch * shape.count) return;
+  const ScreenSplat<T> s = splats[g];
+  if (!s.visible) return;
+  const int64_t b = g / shape.count;
+  const uint64_t image_tiles = uint64_t(b) * shape.TilesX() * shape.TilesY();
+  // Depths are positive (>= near plane), so their float bits sort like them.
+  const uint32_t depth_bits = __float_as_uint(static_cast<float>(s.depth));
+  int64_t pos = g == 0 ? 0 : pair_ends[g - 1];
+  ForEachTile(s, shape.TilesX(), [&](int tile) {
+    keys[pos] = (image_tiles + uint64_t(tile)) << 32 | depth_bits;
+    gaussians[pos] = static_cast<int32_t>(g);
+    ++pos;
+  });
+}
+
+__global__ void TileRangesKernel(const uint64_t* __restrict__ keys, int64_t pairs,
+                                 int32_t* tile_ranges) {
+  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  if (i >= pairs) return;
+  const uint64_t tile = keys[i] >> 32;
+  if (i == 0 || (keys[i - 1] >> 32) != tile) tile_ranges[2 * tile] = static_cast<int32_t>(i);
+  if (i == pairs - 1 || (keys[i + 1] >> 32) != tile) {
+    tile_ranges[2 * tile + 1] = static_cast<int32_t>(i + 1);
+  }
+}
+
+constexpr int kThreads = 256;
+
+}  // namespace
+
+template <typename T>
+void CountTiles(const SplatShape& shape, const ScreenSplat<T>* splats, int32_t* tile_counts,
+                void* stream) {
+  const int64_t total = shape.batch * shape.count;
+  if (total == 0) return;
+  CountTilesKernel<T>
+      <<<BlocksFor(total, kThreads), kThreads, 0, AsStream(stream)>>>(shape, splats, tile_counts);
+  GH_CUDA_CHECK_LAUNCH("CountTilesKernel");
+}
+
+size_t ScanTempBytes(int64_t n) {
+  size_t bytes = 0;
+  GH_CUDA_CHECK(cub::DeviceScan::InclusiveSum(nullptr, bytes, static_cast<const int32_t*>(nullptr),
+                                              static_cast<int32_t*>(nullptr), static_cast<int>(n)));
+  return bytes;
+}
+
+void InclusiveScan(const int32_t* in, int32_t* out, int64_t n, void* temp, size_t temp_bytes,
+                   void* stream) {
+  if (n == 0) return;
+  GH_CUDA_CHECK(cub::DeviceScan::InclusiveSum(temp, temp_bytes, in, out, static_cast<int>(n),
+                                              AsStream(stream)));
+}
+
+template <typename T>
+void WriteTilePairs(const SplatShape& shape, const ScreenSplat<T>* splats, const int32_t* pair_ends,
+                    uint64_t* keys, int32_t* gaussians, void* stream) {
+  const int64_t total = shape.batch * shape.count;
+  if (total == 0) return;
+  WritePairsKernel<T><<<BlocksFor(total, kThreads), kThreads, 0, AsStream(stream)>>>(
+      shape, splats, pair_ends, keys, gaussians);
+  GH_CUDA_CHECK_LAUNCH("WritePairsKernel");
+}
+
+size_t SortTempBytes(int64_t pairs, int key_bits) {
+  size_t bytes = 0;
+  GH_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(
+      nullptr, bytes, static_cast<const uint64_t*>(nullptr), static_cast<uint64_t*>(nullptr),
+      static_cast<const int32_t*>(nullptr), static_cast<int32_t*>(nullptr), static_cast<int>(pairs),
+      0, key_bits));
+  return bytes;
+}
+
+void SortTilePairs(const uint64_t* keys_in, uint64_t* keys_out, const int32_t* gaussians_in,
+                   int32_t* gaussians_out, int64_t pairs, int key_bits, void* temp,
+                   size_t temp_bytes, void* stream) {
+  if (pairs == 0) return;
+  GH_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(temp, temp_bytes, keys_in, keys_out, gaussians_in,
+                                                gaussians_out, static_cast<int>(pairs), 0, key_bits,
+                                                AsStream(stream)));
+}
+
+void TileRanges(const uint64_t* sorted_keys, int64_t pairs, int64_t num_tiles, int32_t* tile_ranges,
+                void* stream) {
+  GH_CUDA_CHECK(cudaMemsetAsync(tile_ranges, 0, sizeof(int32_t) * 2 * num_tiles, AsStream(stream)));
+  if (pairs == 0) return;
+  TileRangesKernel<<<BlocksFor(pairs, kThreads), kThreads, 0, AsStream(stream)>>>(
+      sorted_keys, pairs, tile_ranges);
+  GH_CUDA_CHECK_LAUNCH("TileRangesKernel");
+}
+
+#define GH_INSTANTIATE(T)                                                                   \
+  template void CountTiles<T>(const SplatShape&, const ScreenSplat<T>*, int32_t*, void*);   \
+  template void WriteTilePairs<T>(const SplatShape&, const ScreenSplat<T>*, const int32_t*, \
+                                  uint64_t*, int32_t*, void*);
+GH_INSTANTIATE(float)
+GH_INSTANTIATE(double)
+#undef GH_INSTANTIATE
+
+}  // namespace gh::splat::cuda
