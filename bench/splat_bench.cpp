@@ -5,6 +5,8 @@
 // Prints one table: medians over repetitions (robust to other jobs on the machine) of wall-clock
 // and process CPU time (all threads), and the load average before and after.
 //   build-x/bench/splat_bench [seconds per measurement, default 2] [thread counts, default 1,2]
+//   build-x/bench/splat_bench --device cuda [seconds]: the CUDA kernels (CUDA builds), the same
+//   scenes plus 131k at batch 8, wall time with the device synchronised (target <= 2 ms at 131k).
 // GH_SPLAT_PHASES=1 in the environment prints each pass's phase timings to stderr.
 #include <torch/torch.h>
 
@@ -25,7 +27,8 @@ struct BenchScene {
   gh::RasterSettings settings;
 };
 
-BenchScene MakeScene(int64_t count, int resolution, int64_t batch) {
+BenchScene MakeScene(int64_t count, int resolution, int64_t batch,
+                     const torch::Device& device = torch::kCPU) {
   torch::manual_seed(1234);
   BenchScene s;
   s.settings.width = s.settings.height = resolution;
@@ -52,6 +55,10 @@ BenchScene MakeScene(int64_t count, int resolution, int64_t batch) {
           .expand({batch, 3, 3})
           .contiguous();
   s.background = torch::ones({batch, 3});
+  for (torch::Tensor* t : {&s.means, &s.quats, &s.scales, &s.opacities, &s.features,
+                           &s.world_from_cam, &s.k_norm, &s.background}) {
+    *t = t->to(device).contiguous();
+  }
   for (torch::Tensor* t :
        {&s.means, &s.quats, &s.scales, &s.opacities, &s.features, &s.background}) {
     t->requires_grad_(true);  // so the forward pass keeps its backward state, as in training
@@ -122,12 +129,101 @@ Row Measure(int64_t count, int resolution, int64_t batch, int threads, double se
           Median(bc) * per_image_ms, static_cast<int>(fw.size())};
 }
 
+#if defined(GH_WITH_CUDA)
+// The CUDA path: wall time with the device synchronised around each pass, ms per image.
+Row MeasureCuda(int64_t count, int resolution, int64_t batch, double seconds) {
+  const torch::Device device(torch::kCUDA);
+  BenchScene s = MakeScene(count, resolution, batch, device);
+  const torch::Tensor weights = torch::rand({batch, resolution, resolution, 3}).to(device);
+  std::vector<double> fw, bw;
+  const Clock budget;
+  for (int rep = -3; rep < 10 || budget.Elapsed().first < seconds; ++rep) {  // 3 warm-ups
+    torch::cuda::synchronize();
+    const Clock forward;
+    const gh::RenderOutput out =
+        gh::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
+                            s.k_norm, s.background, s.settings);
+    const torch::Tensor loss = (out.features * weights).sum() + out.alpha.sum();
+    torch::cuda::synchronize();
+    const double f_wall = forward.Elapsed().first;
+    const Clock backward;
+    loss.backward();
+    torch::cuda::synchronize();
+    const double b_wall = backward.Elapsed().first;
+    for (torch::Tensor* t :
+         {&s.means, &s.quats, &s.scales, &s.opacities, &s.features, &s.background}) {
+      t->mutable_grad().reset();
+    }
+    if (rep < 0) continue;
+    fw.push_back(f_wall);
+    bw.push_back(b_wall);
+  }
+  const double per_image_ms = 1e3 / double(batch);
+  return {Median(fw) * per_image_ms, 0.0, Median(bw) * per_image_ms, 0.0,
+          static_cast<int>(fw.size())};
+}
+
+int RunCuda(double seconds) {
+  if (!torch::cuda::is_available()) {
+    std::fprintf(stderr, "splat_bench: --device cuda but LibTorch sees no CUDA device\n");
+    return 2;
+  }
+  std::printf(
+      "splat_bench: CUDA Gaussian renderer, ms per image (median, device synchronised), "
+      "projection and the loss included\n\n");
+  std::printf("%-24s %5s | %9s %9s %9s | %7s\n", "case", "reps", "fwd", "bwd", "sum", "target");
+  struct Case {
+    const char* name;
+    int64_t count;
+    int resolution;
+    int64_t batch;
+    double target_ms;
+  };
+  const Case cases[] = {{"8k, 128x128, batch 8", 8192, 128, 8, 0.0},
+                        {"131k, 512x512, batch 1", 131072, 512, 1, 2.0},
+                        {"131k, 512x512, batch 8", 131072, 512, 8, 2.0}};
+  for (const Case& c : cases) {
+    const Row r = MeasureCuda(c.count, c.resolution, c.batch, seconds);
+    std::printf("%-24s %5d | %9.3f %9.3f %9.3f | %7.1f\n", c.name, r.reps, r.fwd_wall, r.bwd_wall,
+                r.fwd_wall + r.bwd_wall, c.target_ms);
+  }
+  return 0;
+}
+#endif  // GH_WITH_CUDA
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const double seconds = argc > 1 ? std::stod(argv[1]) : 2.0;
+  // --device cuda (anywhere): the CUDA benchmark; the other arguments stay positional.
+  std::vector<std::string> args;
+  std::string device = "cpu";
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--device" && i + 1 < argc) {
+      device = argv[++i];
+    } else if (a.rfind("--device=", 0) == 0) {
+      device = a.substr(9);
+    } else {
+      args.push_back(a);
+    }
+  }
+  const double seconds = args.size() > 0 ? std::stod(args[0]) : 2.0;
+  if (device.rfind("cuda", 0) == 0) {
+#if defined(GH_WITH_CUDA)
+    return RunCuda(seconds);
+#else
+    std::fprintf(stderr,
+                 "splat_bench: --device %s but this build has no CUDA kernels "
+                 "(GH_CUDA=OFF)\n",
+                 device.c_str());
+    return 2;
+#endif
+  } else if (device != "cpu") {
+    std::fprintf(stderr, "splat_bench: --device must be cpu or cuda, got '%s'\n", device.c_str());
+    return 2;
+  }
   std::vector<int> thread_counts;
-  for (const char c : std::string(argc > 2 ? argv[2] : "1,2")) {
+  for (const char c : std::string(args.size() > 1 ? args[1] : "1,2")) {
     if (c >= '1' && c <= '9') thread_counts.push_back(c - '0');
   }
   std::printf("splat_bench: CPU Gaussian renderer, ms per image (median), projection included\n");

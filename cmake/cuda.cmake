@@ -47,10 +47,19 @@ endif()
 if(GH_CUDA)
   # Everywhere, so that every torch target sees the same definitions (one shared PCH).
   add_compile_definitions(GH_WITH_CUDA)
-  # NCCL process groups: the header ships with every CUDA LibTorch, the symbols with libtorch_cuda.
-  if(EXISTS "${TORCH_INSTALL_PREFIX}/include/torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp")
-    add_compile_definitions(USE_C10D_NCCL)
+  # NCCL process groups (model/distributed.cpp): ProcessGroupNCCL.hpp ships with a CUDA LibTorch
+  # and its symbols with libtorch_cuda, but it includes nccl.h, which a pip wheel keeps in the
+  # nvidia-nccl package beside torch. Without nccl.h, multi-GPU training says it needs NCCL.
+  find_path(GH_NCCL_INCLUDE_DIR nccl.h
+            HINTS "${TORCH_INSTALL_PREFIX}/../nvidia/nccl/include" ${CUDAToolkit_INCLUDE_DIRS}
+                  /usr/include)
+  if(GH_NCCL_INCLUDE_DIR AND EXISTS
+     "${TORCH_INSTALL_PREFIX}/include/torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp")
+    set(GH_NCCL ON)
+  else()
+    set(GH_NCCL OFF)
   endif()
+  message(STATUS "CUDA: NCCL process groups ${GH_NCCL} (nccl.h: ${GH_NCCL_INCLUDE_DIR})")
 endif()
 message(STATUS "CUDA: nvcc ${GH_NVCC_FOUND} (${CMAKE_CUDA_COMPILER_VERSION}), CUDA LibTorch "
                "${GH_TORCH_HAS_CUDA}, GH_CUDA ${GH_CUDA}, architectures ${CMAKE_CUDA_ARCHITECTURES}")

@@ -71,6 +71,11 @@ gh_module(teacher DEPS core_base core_templates)
 gh_module(splat TORCH DEPS core_base)
 gh_module(geom TORCH DEPS core_base core_templates)
 gh_module(model TORCH DEPS core_base core_templates core_splat core_geom core_teacher)
+if(GH_CUDA AND GH_NCCL)
+  set_source_files_properties(model/distributed.cpp TARGET_DIRECTORY core_model_obj PROPERTIES
+      COMPILE_DEFINITIONS USE_C10D_NCCL
+      INCLUDE_DIRECTORIES "${GH_NCCL_INCLUDE_DIR};${CUDAToolkit_INCLUDE_DIRS}")
+endif()
 gh_module(eval TORCH DEPS core_base)
 gh_module(app TORCH DEPS core_model core_eval core_teacher core_splat)
 
@@ -82,7 +87,7 @@ if(GH_NVCC_FOUND AND NOT GH_CUDA)
   # The dispatching files too, so their GH_WITH_CUDA branches are compiled.
   file(GLOB glue_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*_cuda.cpp)
   list(APPEND glue_srcs ${CMAKE_CURRENT_SOURCE_DIR}/splat/render.cpp
-       ${CMAKE_CURRENT_SOURCE_DIR}/geom/mesh_raster.cpp)
+       ${CMAKE_CURRENT_SOURCE_DIR}/geom/mesh_raster.cpp ${PROJECT_SOURCE_DIR}/bench/splat_bench.cpp)
   add_library(gh_cuda_glue_check OBJECT ${glue_srcs})
   target_include_directories(gh_cuda_glue_check PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
                              ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -9,6 +9,7 @@
 #include "base/error.h"
 #include "base/raster.h"
 #include "base/rng.h"
+#include "base/torch_device.h"
 #include "model/train.h"
 #include "splat/render.h"
 
@@ -17,16 +18,6 @@ namespace gh {
 using torch::indexing::Slice;
 
 namespace {
-
-torch::Device ParseDevice(const std::string& device) {
-  if (device == "cpu") return torch::kCPU;
-  if (device.rfind("cuda", 0) == 0) {
-    throw OptionError(
-        "device",
-        "is '" + device + "': the Gaussian and mesh rasterizers of this build run on the CPU only");
-  }
-  throw OptionError("device", "must be cpu or cuda, got '" + device + "'");
-}
 
 torch::Tensor CameraTensors(const std::vector<Camera>& cameras, bool world_from_cam) {
   const int64_t n = static_cast<int64_t>(cameras.size());
@@ -105,7 +96,7 @@ Image DepthToImage(const Image& depth) {
 }
 
 HeadRenderer::HeadRenderer(const std::string& snapshot_path, const std::string& device, int threads)
-    : snapshot_(ResolveSnapshot(snapshot_path)), device_(ParseDevice(device)) {
+    : snapshot_(ResolveSnapshot(snapshot_path)), device_(ParseTorchDevice(device)) {
   if (threads > 0) torch::set_num_threads(threads);
   generator_ = model::LoadGenerator(snapshot_, device_);
   generator_->eval();

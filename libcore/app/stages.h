@@ -18,7 +18,7 @@ struct RenderOptions {
   bool ply = false;                      // write 3DGS .ply files (all, hair, face) per seed
   bool mesh = false;                     // write the hair and face meshes (OBJ) per seed
   bool normals = true;                   // render the hair-mesh normal map per view
-  std::string device = "cpu";            // torch device (the rasterizers run on the CPU)
+  std::string device = "cpu";            // torch device: cpu, cuda or cuda:N (CUDA builds)
   int threads = 2;                       // CPU threads
   // Evaluation (nothing is evaluated unless `metrics` names something).
   std::string metrics;      // comma list of fid (all/front/back), fid_swap, fidelity, id
@@ -52,7 +52,7 @@ struct SwapOptions {
   std::string interpolate;     // "", "hair" or "face": lerp that latent from face_seed to hair_seed
   int steps = 5;               // images of an interpolation strip
   bool ply = false;            // write 3DGS .ply files of every swap
-  std::string device = "cpu";  // torch device (the rasterizers run on the CPU)
+  std::string device = "cpu";  // torch device: cpu, cuda or cuda:N (CUDA builds)
   int threads = 2;             // CPU threads
   void Check() const;
 };

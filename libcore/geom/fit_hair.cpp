@@ -12,6 +12,7 @@
 #include "base/log.h"
 #include "base/raster.h"
 #include "base/runrecord.h"
+#include "base/torch_device.h"
 #include "geom/mesh_raster.h"
 #include "geom/poisson.h"
 
@@ -150,6 +151,8 @@ void FitHairOptions::Check() const {
   GH_CHECK_OPTION(ext == ".ply" || ext == ".obj", "out",
                   "must end in .ply or .obj, got '" + out + "'");
   GH_CHECK_OPTION(iterations >= 0, "iterations", "must be >= 0");
+  GH_CHECK_OPTION(device == "cpu" || device == "cuda" || device.rfind("cuda:", 0) == 0, "device",
+                  "must be cpu, cuda or cuda:N");
   GH_CHECK_OPTION(render_size >= 16 && render_size <= 4096, "render_size", "must be in [16, 4096]");
   GH_CHECK_OPTION(max_views >= 0, "max_views", "must be >= 0 (0 = all cameras)");
   GH_CHECK_OPTION(lr_jacobian > 0.0 && std::isfinite(lr_jacobian), "lr_jacobian", "must be > 0");
@@ -239,6 +242,7 @@ int CountFlippedFaces(const TriMesh& tmpl, const Eigen::MatrixX3d& deformed) {
 
 FitHairResult RunFitHair(const FitHairOptions& options) {
   options.Check();
+  const torch::Device device = ParseTorchDevice(options.device);
   LogHeading("fit-hair");
   Timer timer;
   omp_set_num_threads(options.threads);
@@ -271,13 +275,16 @@ FitHairResult RunFitHair(const FitHairOptions& options) {
     const std::vector<float> fraction = HairFraction(capture.segs[views[i]], rw, rh);
     std::copy(fraction.begin(), fraction.end(), target[i].data_ptr<float>());
   }
-  const torch::Tensor world_from_cam = WorldFromCamTensor(cameras);
-  const torch::Tensor k_norm = KNormTensor(cameras);
+  target = target.to(device);
+  const torch::Tensor world_from_cam = WorldFromCamTensor(cameras).to(device);
+  const torch::Tensor k_norm = KNormTensor(cameras).to(device);
   const torch::Tensor hair_faces = FacesTensor(tmpl.faces);
+  const torch::Tensor hair_faces_render = hair_faces.to(device);
   torch::Tensor head_vertices, head_faces;
   if (head) {
-    head_vertices = VerticesTensor(head->vertices).unsqueeze(0).expand({num_views, -1, -1});
-    head_faces = FacesTensor(head->faces);
+    head_vertices =
+        VerticesTensor(head->vertices).unsqueeze(0).expand({num_views, -1, -1}).to(device);
+    head_faces = FacesTensor(head->faces).to(device);
   }
 
   FitHairResult result;
@@ -333,10 +340,11 @@ FitHairResult RunFitHair(const FitHairOptions& options) {
   for (int it = 0; it < options.iterations; ++it) {
     adam.zero_grad();
     torch::Tensor vertices = solver.Solve(jacobians, translation);  // [1,V,3]
-    std::vector<LabelMesh> meshes = {{vertices.expand({num_views, -1, -1}), hair_faces, 1.0f}};
+    std::vector<LabelMesh> meshes = {
+        {vertices.to(device).expand({num_views, -1, -1}), hair_faces_render, 1.0f}};
     if (head) meshes.push_back({head_vertices, head_faces, 0.0f});
     torch::Tensor image = RenderMeshLabels(meshes, world_from_cam, k_norm, rw, rh);
-    torch::Tensor data = (image - target).abs().mean();
+    torch::Tensor data = (image - target).abs().mean().to(torch::kCPU);
     torch::Tensor offset = jacobians - identity;
     torch::Tensor loss = data + options.identity_weight * offset.pow(2).mean() +
                          options.normal_weight * torch::matmul(offset, normals).pow(2).mean();

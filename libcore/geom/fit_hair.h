@@ -33,8 +33,11 @@ struct FitHairOptions {
   double flip_margin = 0.1;    // area ratio below which the barrier acts (dimensionless)
   double smooth_weight = 0.0;  // weight of mean |J_a - J_b|^2 over edge-sharing faces (off)
   int threads = 1;             // OpenMP threads for rendering (1 = one core per subject)
-  int overlay_views = 4;       // views in the overlay PNG
-  int log_every = 50;          // iterations between progress lines and loss-curve samples
+  // torch device of the label rendering: cpu, cuda or cuda:N (CUDA builds); the Poisson solve
+  // stays on the CPU (one sparse factor; vertices and their gradient cross once per iteration).
+  std::string device = "cpu";
+  int overlay_views = 4;  // views in the overlay PNG
+  int log_every = 50;     // iterations between progress lines and loss-curve samples
 
   void Check() const;
 };
@@ -42,7 +45,7 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(FitHairOptions, capture, templat
                                                 iterations, render_size, max_views, lr_jacobian,
                                                 lr_translation, identity_weight, normal_weight,
                                                 flip_weight, flip_margin, smooth_weight, threads,
-                                                overlay_views, log_every)
+                                                device, overlay_views, log_every)
 
 // One subject's studio capture (conventions.md "Studio capture").
 struct Capture {

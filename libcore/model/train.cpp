@@ -16,6 +16,7 @@
 #include "base/log.h"
 #include "base/rng.h"
 #include "base/runrecord.h"
+#include "base/torch_device.h"
 #include "geom/pca.h"
 #include "model/data.h"
 #include "model/distributed.h"
@@ -64,7 +65,8 @@ void TrainOptions::Check() const {
   GH_CHECK_OPTION(!templates.empty(), "templates", "is required (make-dataset templates)");
   GH_CHECK_OPTION(!pca.empty(), "pca", "is required (build-pca output folder)");
   GH_CHECK_OPTION(!out.empty(), "out", "is required (the run folder)");
-  GH_CHECK_OPTION(device == "cpu" || device == "cuda", "device", "must be cpu or cuda");
+  GH_CHECK_OPTION(device == "cpu" || device == "cuda" || device.rfind("cuda:", 0) == 0, "device",
+                  "must be cpu, cuda or cuda:N");
   GH_CHECK_OPTION(threads >= 1, "threads", "must be at least 1");
   GH_CHECK_OPTION(seed >= 0, "seed", "must be non-negative");
   GH_CHECK_OPTION(w_dim >= 8, "w_dim", "must be at least 8");
@@ -436,11 +438,22 @@ void SaveSnapshot(const fs::path& path, Generator& g, Generator& g_ema, Discrimi
   WriteAtomic(path, [&](const fs::path& tmp) { archive.save_to(tmp.string()); });
 }
 
+// Adam's moment estimates to `device` (a loaded optimizer keeps them where they were read).
+void MoveAdamState(torch::optim::Adam& opt, const torch::Device& device) {
+  for (auto& entry : opt.state()) {
+    auto& state = static_cast<torch::optim::AdamParamState&>(*entry.second);
+    state.exp_avg(state.exp_avg().to(device));
+    state.exp_avg_sq(state.exp_avg_sq().to(device));
+    if (state.max_exp_avg_sq().defined()) state.max_exp_avg_sq(state.max_exp_avg_sq().to(device));
+  }
+}
+
 torch::serialize::InputArchive OpenSnapshot(const std::string& path) {
   RequireFile(path, "snapshot");
   torch::serialize::InputArchive archive;
   try {
-    archive.load_from(path);
+    // Onto the CPU whatever device wrote it: callers move the modules where they run.
+    archive.load_from(path, torch::Device(torch::kCPU));
   } catch (const std::exception& e) {
     throw InputError(path, std::string("not a readable snapshot (") + e.what() + ")");
   }
@@ -582,15 +595,17 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   const bool main_rank = env.rank == 0;
   if (!main_rank) SetQuiet(true);
   LogHeading("train");
-  if (o.device == "cuda") {
-    throw OptionError(
-        "device", torch::cuda::is_available()
-                      ? "cuda: the Gaussian splatting and mesh label kernels of this "
-                        "build run on the CPU only; use --device cpu"
-                      : "cuda requested but this LibTorch sees no CUDA device; use --device cpu "
-                        "(the paper profile defaults to cuda)");
+  // Data parallel on GPUs: process r of a node uses its own device (LOCAL_RANK) unless told one.
+  torch::Device device = ParseTorchDevice(o.device);
+  if (device.is_cuda() && !device.has_index()) {
+    device = torch::Device(torch::kCUDA,
+                           static_cast<c10::DeviceIndex>(env.world_size > 1 ? env.local_rank : 0));
+    if (device.index() >= static_cast<int>(torch::cuda::device_count())) {
+      throw OptionError("device", "cuda for LOCAL_RANK " + std::to_string(env.local_rank) +
+                                      " but only " + std::to_string(torch::cuda::device_count()) +
+                                      " CUDA device(s) are visible");
+    }
   }
-  const torch::Device device(torch::kCPU);
   torch::set_num_threads(o.threads);
   omp_set_num_threads(o.threads);
 
@@ -693,6 +708,12 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
     d->load(da);
     g_opt.load(goa);
     d_opt.load(doa);
+    // The snapshot was read onto the CPU (OpenSnapshot): back to the training device.
+    g->to(device);
+    g_ema->to(device);
+    d->to(device);
+    MoveAdamState(g_opt, device);
+    MoveAdamState(d_opt, device);
     st.step = ReadInt(archive, "step");
     st.nimg = ReadInt(archive, "nimg");
     st.tick = static_cast<int>(ReadInt(archive, "tick"));

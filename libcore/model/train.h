@@ -24,7 +24,7 @@ struct TrainOptions {
   std::string profile;    // name of the profile these options came from (recorded only)
   std::vector<std::string> deviations;  // a profile's departures from the paper, with reasons
   bool resume = false;                  // continue from the newest network-snapshot-*.pt in `out`
-  std::string device = "cpu";           // torch device: cpu or cuda
+  std::string device = "cpu";           // torch device: cpu, cuda or cuda:N (CUDA builds)
   int threads = 2;                      // CPU threads for torch and the splatting kernels
   int seed = 0;  // seed of initialisation, batches, noise, pose swapping, CFG drop
 

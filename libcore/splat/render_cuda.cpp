@@ -34,9 +34,10 @@ torch::Tensor Scratch(size_t bytes, const torch::Tensor& like) {
                       like.options().dtype(torch::kUInt8));
 }
 
+// Bits of the sort key: the depth (32) and the tile index up to the sentinel K itself.
 int KeyBits(int64_t num_tiles) {
   int bits = 1;
-  while ((int64_t(1) << bits) < num_tiles) ++bits;
+  while ((int64_t(1) << bits) <= num_tiles) ++bits;
   return 32 + bits;
 }
 

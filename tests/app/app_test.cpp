@@ -10,6 +10,7 @@
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/image.h"
+#include "cuda_skip.h"
 #include "model/fixture.h"
 #include "model/train.h"
 #include "splat/ply.h"
@@ -308,8 +309,12 @@ TEST_F(AppTest, BadSnapshotsAndSeedListsAreRefused) {
   o.network = dir.path().string();  // a folder without snapshots
   EXPECT_THROW(RunRender(o), InputError);
   o = Render(fs::temp_directory_path());
-  o.device = "cuda";
-  EXPECT_THROW(RunRender(o), OptionError);  // the rasterizers run on the CPU only
+  o.device = "cuda:x";
+  EXPECT_THROW(RunRender(o), OptionError);
+  if (!test::CudaSkipReason().empty()) {
+    o.device = "cuda";
+    EXPECT_THROW(RunRender(o), OptionError);  // no CUDA kernels or device: says so
+  }
 }
 
 }  // namespace

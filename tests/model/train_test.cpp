@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "base/error.h"
+#include "cuda_skip.h"
 #include "fixture.h"
 #include "test_util.h"
 
@@ -176,7 +177,15 @@ TEST(TrainOptionsCheck, NamesTheBadField) {
   b = o;
   b.device = "cuda";
   b.data = "d";
-  EXPECT_THROW(RunTrain(b), OptionError);  // CPU-only kernels say so
+  if (test::CudaSkipReason().empty()) {
+    EXPECT_THROW(RunTrain(b), InputError);  // cuda accepted; the dataset 'd' is missing
+  } else {
+    EXPECT_THROW(RunTrain(b), OptionError);  // no CUDA kernels or device: says so
+  }
+  b.device = "gpu";
+  EXPECT_THROW(RunTrain(b), OptionError);
+  b.device = "cuda:x";
+  EXPECT_THROW(RunTrain(b), OptionError);
 }
 
 TEST(TrainProfiles, ShippedProfilesParseAndCheck) {

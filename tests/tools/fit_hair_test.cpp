@@ -82,6 +82,21 @@ TEST(FitHairToolTest, BadInputAndOptionsGiveTheirExitCodes) {
                              &output),
             2)
       << output;
+  EXPECT_EQ(test::RunCommand(kTools + "/fit-hair --capture x --template y --out f.ply "
+                                      "--device gpu",
+                             &output),
+            2)
+      << output;
+  EXPECT_NE(output.find("device"), std::string::npos) << output;
+#if !defined(GH_WITH_CUDA)
+  // A build without the CUDA kernels names the option before reading any input.
+  EXPECT_EQ(test::RunCommand(kTools + "/fit-hair --capture x --template y --out f.ply "
+                                      "--device cuda",
+                             &output),
+            2)
+      << output;
+  EXPECT_NE(output.find("no CUDA kernels"), std::string::npos) << output;
+#endif
   EXPECT_EQ(test::RunCommand(kTools + "/build-pca --fits " + (dir / "none").string() + " --out " +
                                  (dir / "pca").string(),
                              &output),

@@ -33,8 +33,13 @@ TEST(TrainTool, MissingOptionsAndBadValuesExitWithUsage) {
   EXPECT_EQ(RunTrainTool("--data d --templates t --pca p --out o --profile no-such-profile", &out),
             2);
   EXPECT_NE(out.find("no-such-profile"), std::string::npos) << out;
+  EXPECT_EQ(RunTrainTool("--data d --templates t --pca p --out o --device cuda:x", &out), 2);
+  EXPECT_NE(out.find("device"), std::string::npos) << out;
+#if !defined(GH_WITH_CUDA)
+  // A build without the CUDA kernels refuses cuda by name (a CUDA build goes on to the inputs).
   EXPECT_EQ(RunTrainTool("--data d --templates t --pca p --out o --device cuda", &out), 2);
-  EXPECT_NE(out.find("cuda"), std::string::npos) << out;
+  EXPECT_NE(out.find("no CUDA kernels"), std::string::npos) << out;
+#endif
 }
 
 TEST(TrainTool, ProfilesAreFoundByNameAndFlagsWin) {

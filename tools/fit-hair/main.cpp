@@ -32,6 +32,8 @@ int main(int argc, char** argv) {
   app.add_option("--smooth-weight", o.smooth_weight, "weight of J differences across neighbours")
       ->capture_default_str();
   app.add_option("--threads", o.threads, "OpenMP threads (1 = one core)")->capture_default_str();
+  app.add_option("--device", o.device, "cpu, cuda or cuda:N (label rendering)")
+      ->capture_default_str();
   app.add_option("--overlay-views", o.overlay_views, "views in the overlay PNG")
       ->capture_default_str();
   app.add_option("--log-every", o.log_every, "iterations between progress lines")

@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   app.add_flag("--ply,!--no-ply", o.ply, "write 3DGS .ply files (all, hair, face)");
   app.add_flag("--mesh,!--no-mesh", o.mesh, "write the hair and face meshes (OBJ)");
   app.add_flag("--normals,!--no-normals", o.normals, "render hair-mesh normal maps");
-  app.add_option("--device", o.device, "cpu or cuda")->capture_default_str();
+  app.add_option("--device", o.device, "cpu, cuda or cuda:N (CUDA builds)")->capture_default_str();
   app.add_option("--threads", o.threads, "CPU threads (0 = all)")->capture_default_str();
   app.add_option("--metrics", o.metrics, "comma list of fid, fid_swap, fidelity, id");
   app.add_option("--data", o.data, "teacher data set for FID reals (default: render the teacher)");

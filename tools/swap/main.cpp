@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   app.add_option("--interpolate", o.interpolate, "hair or face: latent interpolation strip");
   app.add_option("--steps", o.steps, "images of the interpolation strip")->capture_default_str();
   app.add_flag("--ply,!--no-ply", o.ply, "write 3DGS .ply files of every swap");
-  app.add_option("--device", o.device, "cpu or cuda")->capture_default_str();
+  app.add_option("--device", o.device, "cpu, cuda or cuda:N (CUDA builds)")->capture_default_str();
   app.add_option("--threads", o.threads, "CPU threads (0 = all)")->capture_default_str();
   return gh::tool::Main(app, stages, argc, argv);
 }

@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   app.add_option("--out", o.out, "run folder");
   app.add_option("--profile", s->profile, "training profile: quick, cpu, paper or a config file");
   app.add_flag("--resume", o.resume, "continue from the newest snapshot in --out");
-  app.add_option("--device", o.device, "cpu or cuda");
+  app.add_option("--device", o.device, "cpu, cuda or cuda:N (CUDA builds)");
   app.add_option("--threads", o.threads, "CPU threads");
   app.add_option("--seed", o.seed, "random seed");
   app.add_option("--total-kimg", o.total_kimg, "thousands of images to train on");

@@ -87,7 +87,7 @@ void WriteTilePairs(const SplatShape& shape, const ScreenSplat<T>* splats, const
                     uint64_t* keys, int32_t* gaussians, void* stream);
 // Stable radix sort of P pairs by key (CUB), so each tile's pairs come out front to back, ties
 // in Gaussian order as on the CPU. keys_in/gaussians_in [P] -> keys_out/gaussians_out [P].
-// key_bits: bits of the key to sort (32 + bits of K).
+// key_bits: bits of the key to sort (32 + the bits of K; tile K is the sentinel of unused slots).
 size_t SortTempBytes(int64_t pairs, int key_bits);
 void SortTilePairs(const uint64_t* keys_in, uint64_t* keys_out, const int32_t* gaussians_in,
                    int32_t* gaussians_out, int64_t pairs, int key_bits, void* temp,

@@ -66,18 +66,28 @@ __global__ void WritePairsKernel(SplatShape shape, const ScreenSplat<T>* __restr
   // Depths are positive (>= near plane), so their float bits sort like them.
   const uint32_t depth_bits = __float_as_uint(static_cast<float>(s.depth));
   int64_t pos = g == 0 ? 0 : pair_ends[g - 1];
+  const int64_t end = pair_ends[g];
+  // Never past the slots CountTiles gave this Gaussian (the same function, but two compiled
+  // copies); slots left over would get the sentinel tile K, which sorts last and TileRanges skips.
   ForEachTile(s, shape.TilesX(), [&](int tile) {
-    keys[pos] = (image_tiles + uint64_t(tile)) << 32 | depth_bits;
-    gaussians[pos] = static_cast<int32_t>(g);
+    if (pos < end) {
+      keys[pos] = (image_tiles + uint64_t(tile)) << 32 | depth_bits;
+      gaussians[pos] = static_cast<int32_t>(g);
+    }
     ++pos;
   });
+  for (; pos < end; ++pos) {
+    keys[pos] = uint64_t(shape.NumTiles()) << 32;
+    gaussians[pos] = static_cast<int32_t>(g);
+  }
 }
 
 __global__ void TileRangesKernel(const uint64_t* __restrict__ keys, int64_t pairs,
-                                 int32_t* tile_ranges) {
+                                 int64_t num_tiles, int32_t* tile_ranges) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (i >= pairs) return;
   const uint64_t tile = keys[i] >> 32;
+  if (tile >= uint64_t(num_tiles)) return;  // sentinel (see WritePairsKernel)
   if (i == 0 || (keys[i - 1] >> 32) != tile) tile_ranges[2 * tile] = static_cast<int32_t>(i);
   if (i == pairs - 1 || (keys[i + 1] >> 32) != tile) {
     tile_ranges[2 * tile + 1] = static_cast<int32_t>(i + 1);
@@ -145,7 +155,7 @@ void TileRanges(const uint64_t* sorted_keys, int64_t pairs, int64_t num_tiles, i
   GH_CUDA_CHECK(cudaMemsetAsync(tile_ranges, 0, sizeof(int32_t) * 2 * num_tiles, AsStream(stream)));
   if (pairs == 0) return;
   TileRangesKernel<<<BlocksFor(pairs, kThreads), kThreads, 0, AsStream(stream)>>>(
-      sorted_keys, pairs, tile_ranges);
+      sorted_keys, pairs, num_tiles, tile_ranges);
   GH_CUDA_CHECK_LAUNCH("TileRangesKernel");
 }
 
