@@ -36,6 +36,7 @@ target_link_libraries(gh_oiio INTERFACE ${OIIO_LIBRARY} ${OIIO_UTIL_LIBRARY})
 find_package(OpenMP REQUIRED)
 find_package(CGAL REQUIRED)
 find_package(OpenMesh CONFIG REQUIRED)  # CONFIG: CGAL ships a FindOpenMesh that would shadow it
+include(cmake/cuda_compiler.cmake)
 find_package(Torch REQUIRED)
 include(cmake/cuda.cmake)
 find_package(GTest REQUIRED)

@@ -1,34 +1,4 @@
-# CUDA: two independent switches.
-# - Whenever nvcc is found, every libcore/*/cuda/*.cu file compiles into an object library of the
-#   normal build (GH_NVCC_FOUND), so a CUDA compile error fails CI even on machines without a GPU,
-#   and the LibTorch glue that calls the kernels compiles in a check library (not linked).
-# - GH_CUDA (default ON when nvcc and a CUDA-enabled LibTorch are both found) links the kernels into
-#   libcore and defines GH_WITH_CUDA, which turns on the CUDA branches of the autograd functions.
-include(CheckLanguage)
-if(NOT DEFINED ENV{CUDACXX} AND NOT CMAKE_CUDA_COMPILER AND EXISTS /usr/local/cuda/bin/nvcc)
-  set(ENV{CUDACXX} /usr/local/cuda/bin/nvcc)
-endif()
-check_language(CUDA)
-set(GH_NVCC_FOUND OFF)
-if(CMAKE_CUDA_COMPILER)
-  # Ampere and Hopper (nvcc 13 no longer targets anything below Turing).
-  if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES)
-    set(CMAKE_CUDA_ARCHITECTURES 80 90)
-  endif()
-  # The host compiler must be the C++ compiler of the rest of the build (ABI, libstdc++).
-  if(NOT CMAKE_CUDA_HOST_COMPILER)
-    set(CMAKE_CUDA_HOST_COMPILER ${CMAKE_CXX_COMPILER})
-  endif()
-  enable_language(CUDA)
-  set(CMAKE_CUDA_STANDARD 17)
-  set(CMAKE_CUDA_STANDARD_REQUIRED ON)
-  find_package(CUDAToolkit REQUIRED)
-  set(GH_NVCC_FOUND ON)
-  if(CCACHE_PROGRAM)
-    set(CMAKE_CUDA_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
-  endif()
-endif()
-
+# GH_CUDA (see cmake/cuda_compiler.cmake), decided once LibTorch is found.
 # TorchConfig.cmake finds c10_cuda only in a CUDA build of LibTorch.
 set(GH_TORCH_HAS_CUDA OFF)
 if(C10_CUDA_LIBRARY)
@@ -51,7 +21,8 @@ if(GH_CUDA)
   # and its symbols with libtorch_cuda, but it includes nccl.h, which a pip wheel keeps in the
   # nvidia-nccl package beside torch. Without nccl.h, multi-GPU training says it needs NCCL.
   find_path(GH_NCCL_INCLUDE_DIR nccl.h
-            HINTS "${TORCH_INSTALL_PREFIX}/../nvidia/nccl/include" ${CUDAToolkit_INCLUDE_DIRS}
+            HINTS "${TORCH_INSTALL_PREFIX}/../nvidia/nccl/include"
+                  "${TORCH_INSTALL_PREFIX}/../nvidia/cu13/include" ${CUDAToolkit_INCLUDE_DIRS}
                   /usr/include)
   if(GH_NCCL_INCLUDE_DIR AND EXISTS
      "${TORCH_INSTALL_PREFIX}/include/torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp")

@@ -1,5 +1,7 @@
 #include "model/distributed.h"
 
+#include <torch/version.h>
+
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 #ifdef USE_C10D_NCCL
@@ -56,9 +58,17 @@ DistributedEnv DistributedEnvFromEnvironment() {
   return env;
 }
 
+// LibTorch 2 made the Gloo and NCCL groups backends of a ProcessGroup (c10d::Backend), with the
+// same allreduce / broadcast / barrier; 1.13's derive from ProcessGroup itself.
+#if TORCH_VERSION_MAJOR >= 2
+using GroupBackend = c10d::Backend;
+#else
+using GroupBackend = c10d::ProcessGroup;
+#endif
+
 struct DataParallel::Impl {
   c10::intrusive_ptr<c10d::Store> store;
-  c10::intrusive_ptr<c10d::ProcessGroup> group;
+  c10::intrusive_ptr<GroupBackend> group;
 };
 
 DataParallel::DataParallel(const DistributedEnv& env, const torch::Device& device) : env_(env) {

@@ -75,8 +75,8 @@ struct Result {
 
 // Renders `meshes` seen by `cameras` on `device` with a fixed random loss of the image and
 // back-propagates.
-Result Run(std::vector<LabelMesh> meshes, const std::vector<Camera>& cameras,
-           const torch::Device& device, int width, int height) {
+Result RenderAndBackward(std::vector<LabelMesh> meshes, const std::vector<Camera>& cameras,
+                         const torch::Device& device, int width, int height) {
   for (LabelMesh& m : meshes) {
     m.vertices = m.vertices.to(device).requires_grad_(true);
     m.faces = m.faces.to(device);
@@ -100,8 +100,8 @@ double MaxAbs(const torch::Tensor& t) { return t.abs().max().item<double>(); }
 TEST(CudaMeshRaster, MatchesCpuOnOccludingMeshesInSeveralViews) {
   GH_REQUIRE_CUDA();
   const int width = 150, height = 120;
-  const Result cpu = Run(Scene(3), Cameras(), torch::kCPU, width, height);
-  const Result gpu = Run(Scene(3), Cameras(), torch::kCUDA, width, height);
+  const Result cpu = RenderAndBackward(Scene(3), Cameras(), torch::kCPU, width, height);
+  const Result gpu = RenderAndBackward(Scene(3), Cameras(), torch::kCUDA, width, height);
   ASSERT_EQ(gpu.image.sizes(), cpu.image.sizes());
   // Same rules in the same float64 operations; only a contracted multiply-add may move a pixel
   // centre that lies on an edge to the other side: at most 0.05% of the pixels.
@@ -110,7 +110,9 @@ TEST(CudaMeshRaster, MatchesCpuOnOccludingMeshesInSeveralViews) {
   for (int l = 0; l <= 3; ++l) EXPECT_GT((cpu.image == float(l)).sum().item<int64_t>(), 100) << l;
   for (size_t m = 0; m < cpu.grads.size(); ++m) {
     const double scale = MaxAbs(cpu.grads[m]);
-    if (m < 3) EXPECT_GT(scale, 0.0) << "mesh " << m;
+    if (m < 3) {
+      EXPECT_GT(scale, 0.0) << "mesh " << m;
+    }
     const double rel = (gpu.grads[m] - cpu.grads[m]).norm().item<double>() /
                        std::max(1e-30, cpu.grads[m].norm().item<double>());
     // Equal images give equal pair sets: the gradients then agree to summation order.
@@ -121,11 +123,11 @@ TEST(CudaMeshRaster, MatchesCpuOnOccludingMeshesInSeveralViews) {
 TEST(CudaMeshRaster, BatchedEqualsOneByOne) {
   GH_REQUIRE_CUDA();
   const int width = 96, height = 80;
-  const Result batched = Run(Scene(3), Cameras(), torch::kCUDA, width, height);
+  const Result batched = RenderAndBackward(Scene(3), Cameras(), torch::kCUDA, width, height);
   for (int64_t b = 0; b < 3; ++b) {
     std::vector<LabelMesh> one = Scene(3);
     for (LabelMesh& m : one) m.vertices = m.vertices.slice(0, b, b + 1).contiguous();
-    const Result single = Run(one, {Cameras()[b]}, torch::kCUDA, width, height);
+    const Result single = RenderAndBackward(one, {Cameras()[b]}, torch::kCUDA, width, height);
     EXPECT_TRUE(torch::equal(single.image[0], batched.image[b])) << "view " << b;
     for (size_t m = 0; m < single.grads.size(); ++m) {
       EXPECT_LT(MaxAbs(single.grads[m][0] - batched.grads[m][b]),

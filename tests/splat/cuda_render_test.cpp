@@ -93,7 +93,7 @@ struct Result {
   std::vector<torch::Tensor> grads;
 };
 
-Result Run(Scene s, const Loss& loss) {
+Result RenderAndBackward(Scene s, const Loss& loss) {
   for (int i : kDifferentiable) *s.Inputs()[i] = s.Inputs()[i]->detach().requires_grad_(true);
   const RenderOutput out = Render(s);
   loss(out).backward();
@@ -136,7 +136,8 @@ TEST(CudaSplatRender, MatchesCpuInDoubleOnRandomScenes) {
        {Case{1, 2, 400, 3, 61, 47}, Case{2, 3, 900, 8, 80, 64}, Case{3, 1, 300, 20, 33, 70}}) {
     const Scene cpu = RandomScene(c.seed, c.batch, c.count, c.channels, c.width, c.height);
     const Loss loss(cpu, c.seed + 100);
-    ExpectClose(Run(cpu, loss), Run(cpu.To(kCuda64), loss), 1e-9, "seed " + std::to_string(c.seed));
+    ExpectClose(RenderAndBackward(cpu, loss), RenderAndBackward(cpu.To(kCuda64), loss), 1e-9,
+                "seed " + std::to_string(c.seed));
   }
 }
 
@@ -147,8 +148,8 @@ TEST(CudaSplatRender, MatchesCpuInFloat) {
   // (a step of ~1/255 at that pixel). Bound: max error 1e-2, mean error below 1e-5 per value.
   const Scene scene = RandomScene(11, 2, 3000, 3, 128, 128);
   const Loss loss(scene, 5);
-  const Result cpu = Run(scene.To(torch::kFloat32), loss);
-  const Result gpu = Run(scene.To(kCuda32), loss);
+  const Result cpu = RenderAndBackward(scene.To(torch::kFloat32), loss);
+  const Result gpu = RenderAndBackward(scene.To(kCuda32), loss);
   EXPECT_LT(MaxAbs(gpu.features - cpu.features), 1e-2);
   EXPECT_LT((gpu.features - cpu.features).abs().mean().item<double>(), 1e-5);
   EXPECT_LT((gpu.alpha - cpu.alpha).abs().mean().item<double>(), 1e-5);
@@ -166,7 +167,7 @@ TEST(CudaSplatRender, GradientsMatchFiniteDifferencesOnTheGpu) {
   // The CPU test's check, on the GPU in double: central differences (h = 1e-6) of every entry.
   Scene scene = RandomScene(7, 2, 14, 3, 29, 22).To(kCuda64);
   const Loss loss(scene, 99);
-  const Result analytic = Run(scene, loss);
+  const Result analytic = RenderAndBackward(scene, loss);
   const double h = 1e-6;
   for (size_t k = 0; k < std::size(kDifferentiable); ++k) {
     torch::Tensor flat = scene.Inputs()[kDifferentiable[k]]->view({-1});
@@ -193,7 +194,7 @@ TEST(CudaSplatRender, BatchedEqualsOneByOne) {
   GH_REQUIRE_CUDA();
   const Scene scene = RandomScene(31, 3, 500, 5, 48, 40).To(kCuda64);
   const Loss loss(scene, 8);
-  const Result batched = Run(scene, loss);
+  const Result batched = RenderAndBackward(scene, loss);
   for (int64_t b = 0; b < 3; ++b) {
     Scene one = scene;
     for (torch::Tensor* t : one.Inputs()) *t = t->slice(0, b, b + 1).contiguous();
@@ -201,7 +202,7 @@ TEST(CudaSplatRender, BatchedEqualsOneByOne) {
     one_loss.wf = loss.wf.slice(0, b, b + 1);
     one_loss.wa = loss.wa.slice(0, b, b + 1);
     one_loss.wd = loss.wd.slice(0, b, b + 1);
-    const Result single = Run(one, one_loss);
+    const Result single = RenderAndBackward(one, one_loss);
     // The forward pass is per pixel in a fixed order: exactly equal.
     EXPECT_EQ(MaxAbs(single.features - batched.features.slice(0, b, b + 1)), 0.0);
     EXPECT_EQ(MaxAbs(single.alpha - batched.alpha.slice(0, b, b + 1)), 0.0);
@@ -230,8 +231,8 @@ TEST(CudaSplatRender, CulledGaussiansAndTheirGradientsAsOnTheCpu) {
   scene.scales[0][3][1] = std::numeric_limits<double>::quiet_NaN();
   scene.quats[0][4][0] = std::numeric_limits<double>::infinity();
   const Loss loss(scene, 3);
-  const Result cpu = Run(scene, loss);
-  const Result gpu = Run(scene.To(kCuda64), loss);
+  const Result cpu = RenderAndBackward(scene, loss);
+  const Result gpu = RenderAndBackward(scene.To(kCuda64), loss);
   ExpectClose(cpu, gpu, 1e-9, "culling");
   for (size_t k = 0; k < gpu.grads.size(); ++k) {
     EXPECT_EQ(MaxAbs(gpu.grads[k][0].slice(0, 0, 5).nan_to_num()), 0.0)

@@ -17,6 +17,31 @@ __device__ inline T WarpSum(T v) {
   return v;
 }
 
+// Sums one Gaussian's gradients over the warp's pixels and adds them (lane 0) to its slots:
+// g_screen = d(mean x, mean y, conic a, b, c, opacity), g_depth, g_f = d(features).
+template <typename T, int MAXC>
+__device__ inline void AddWarpSums(bool lane0, int32_t g, int C, T (&g_screen)[6], T g_depth,
+                                   T (&g_f)[MAXC], T* grad_screen, T* grad_depth_g,
+                                   T* grad_features_g) {
+#pragma unroll
+  for (int i = 0; i < 6; ++i) g_screen[i] = WarpSum(g_screen[i]);
+  g_depth = WarpSum(g_depth);
+#pragma unroll
+  for (int c = 0; c < MAXC; ++c) {
+    if (c < C) g_f[c] = WarpSum(g_f[c]);
+  }
+  if (!lane0) return;
+  T* gs = grad_screen + 6 * int64_t(g);
+#pragma unroll
+  for (int i = 0; i < 6; ++i) atomicAdd(gs + i, g_screen[i]);
+  atomicAdd(grad_depth_g + g, g_depth);
+  T* gf = grad_features_g + int64_t(g) * C;
+#pragma unroll
+  for (int c = 0; c < MAXC; ++c) {
+    if (c < C) atomicAdd(gf + c, g_f[c]);
+  }
+}
+
 template <typename T, int MAXC>
 __global__ void __launch_bounds__(kBlockPixels)
     RasterizeBackwardKernel(SplatShape shape, const ScreenSplat<T>* __restrict__ splats,
@@ -119,32 +144,9 @@ __global__ void __launch_bounds__(kBlockPixels)
 #pragma unroll
         for (int c = 0; c < MAXC; ++c) g_f[c] = 0;
       }
-      g_mean_x = WarpSum(g_mean_x);
-      g_mean_y = WarpSum(g_mean_y);
-      g_ca = WarpSum(g_ca);
-      g_cb = WarpSum(g_cb);
-      g_cc = WarpSum(g_cc);
-      g_op = WarpSum(g_op);
-      g_depth = WarpSum(g_depth);
-#pragma unroll
-      for (int c = 0; c < MAXC; ++c) {
-        if (c < C) g_f[c] = WarpSum(g_f[c]);
-      }
-      if (rank % 32 == 0) {
-        T* gs = grad_screen + 6 * int64_t(s.g);
-        atomicAdd(gs + 0, g_mean_x);
-        atomicAdd(gs + 1, g_mean_y);
-        atomicAdd(gs + 2, g_ca);
-        atomicAdd(gs + 3, g_cb);
-        atomicAdd(gs + 4, g_cc);
-        atomicAdd(gs + 5, g_op);
-        atomicAdd(grad_depth_g + s.g, g_depth);
-        T* gf = grad_features_g + int64_t(s.g) * C;
-#pragma unroll
-        for (int c = 0; c < MAXC; ++c) {
-          if (c < C) atomicAdd(gf + c, g_f[c]);
-        }
-      }
+      T g_screen[6] = {g_mean_x, g_mean_y, g_ca, g_cb, g_cc, g_op};
+      AddWarpSums<T, MAXC>(rank % 32 == 0, s.g, C, g_screen, g_depth, g_f, grad_screen,
+                           grad_depth_g, grad_features_g);
     }
   }
 }
