@@ -1,20 +1,23 @@
 cmake_minimum_required(VERSION 3.25)
 project(3dgh-cpp VERSION 0.1.0 LANGUAGES CXX)
 
-set(CMAKE_CXX_STANDARD 17)
+if(NOT DEFINED CMAKE_CXX_STANDARD)
+  set(CMAKE_CXX_STANDARD 17)  # overridable, for a LibTorch whose headers need a newer one
+endif()
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
-add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# C++ only: nvcc takes host-compiler flags through -Xcompiler (libcore/CMakeLists.txt).
+add_compile_options("$<$<COMPILE_LANGUAGE:CXX>:-Wall;-Wextra;-Wno-unused-parameter>")
 # -march=native would make binaries unportable across the farm; AVX2+FMA is common to all x86_64
 # machines we target and lets the splatting loops vectorise.
 option(GH_NATIVE "Compile for the host CPU (-march=native)" OFF)
 if(GH_NATIVE)
-  add_compile_options(-march=native)
+  add_compile_options("$<$<COMPILE_LANGUAGE:CXX>:-march=native>")
 elseif(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
-  add_compile_options(-mavx2 -mfma)
+  add_compile_options("$<$<COMPILE_LANGUAGE:CXX>:-mavx2;-mfma>")
 endif()
 
 find_program(CCACHE_PROGRAM ccache)

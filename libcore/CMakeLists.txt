@@ -21,6 +21,22 @@ function(gh_module name)
     target_link_libraries(core_${name} INTERFACE ${deps})
     return()
   endif()
+  # CUDA kernels of the module (NAME/cuda/*.cu): compiled whenever nvcc exists, linked with GH_CUDA
+  # (the static CUDA runtime also gives the glue the toolkit's headers).
+  file(GLOB cuda_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/cuda/*.cu)
+  set(link_kernels OFF)
+  if(cuda_srcs AND GH_NVCC_FOUND)
+    add_library(core_${name}_cuda OBJECT ${cuda_srcs})
+    target_include_directories(core_${name}_cuda PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+    # Kernels are plain C++/CUDA (no torch): -Xcompiler passes the project's warnings through.
+    target_compile_options(core_${name}_cuda PRIVATE --expt-relaxed-constexpr -lineinfo
+                           -Xcompiler=-Wall,-Wextra,-Wno-unused-parameter)
+    set_target_properties(core_${name}_cuda PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
+    if(GH_CUDA)
+      set(link_kernels ON)
+      list(APPEND deps CUDA::cudart_static)
+    endif()
+  endif()
   add_library(core_${name}_obj OBJECT ${srcs})
   target_include_directories(core_${name}_obj PUBLIC ${includes})
   target_link_libraries(core_${name}_obj PUBLIC ${deps})
@@ -28,21 +44,10 @@ function(gh_module name)
     target_precompile_headers(core_${name}_obj REUSE_FROM gh_torch_pch)
   endif()
   set(objects $<TARGET_OBJECTS:core_${name}_obj>)
-  # CUDA kernels of the module (NAME/cuda/*.cu): compiled whenever nvcc exists, linked with GH_CUDA.
-  file(GLOB cuda_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/cuda/*.cu)
-  if(cuda_srcs AND GH_NVCC_FOUND)
-    add_library(core_${name}_cuda OBJECT ${cuda_srcs})
-    target_include_directories(core_${name}_cuda PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-    # Kernels are plain C++/CUDA (no torch): -Xcompiler passes the project's warnings through.
-    target_compile_options(core_${name}_cuda PRIVATE --expt-relaxed-constexpr -lineinfo
-                           -Xcompiler=-Wall,-Wno-unused-parameter)
-    set_target_properties(core_${name}_cuda PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
-    if(GH_CUDA)
-      list(APPEND objects $<TARGET_OBJECTS:core_${name}_cuda>)
-      list(APPEND deps CUDA::cudart_static)
-    else()
-      add_dependencies(core_${name}_obj core_${name}_cuda)  # built (checked) in every build
-    endif()
+  if(link_kernels)
+    list(APPEND objects $<TARGET_OBJECTS:core_${name}_cuda>)
+  elseif(TARGET core_${name}_cuda)
+    add_dependencies(core_${name}_obj core_${name}_cuda)  # built (checked) in every build
   endif()
   add_library(core_${name} STATIC ${objects})
   target_include_directories(core_${name} PUBLIC ${includes})

@@ -8,6 +8,7 @@
 #   scripts/gpu-check.sh            (from the repository root; logs under $OUT, default ./gpu-logs)
 #   GH_GPU_BUDGET_S=480             total seconds (default 480: about 8 minutes)
 #   GH_GPU_SKIP_PROFILE=1           skip the paper-profile phase
+#   GH_GPU_CMAKE_ARGS="..."         extra configure arguments (e.g. -DCMAKE_CXX_STANDARD=20)
 #
 # Logs (at most 8 files, for the device tool): summary.txt (one line per phase, figures),
 # gpu-check.log (everything), build.log, tests.log, bench.log, profile.log, stats.jsonl,
@@ -127,7 +128,7 @@ run_phase configure 120 "$OUT/build.log" \
   env CUDACXX="$NVCC" cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_PREFIX_PATH="$TORCH_PREFIX" -DTorch_DIR="$TORCH_PREFIX/Torch" -DGH_CUDA=ON \
   -DCMAKE_CUDA_ARCHITECTURES="$ARCH" -DCUDAToolkit_ROOT="$(dirname "$(dirname "$NVCC")")" \
-  || { grep -E "CUDA:|Error|error" "$OUT/build.log" | tail -20; exit 4; }
+  ${GH_GPU_CMAKE_ARGS:-} || { grep -E "CUDA:|Error|error" "$OUT/build.log" | tail -20; exit 4; }
 grep -E "^-- CUDA:" "$OUT/build.log" | tee -a "$SUMMARY"
 # Kernels and their tests first, then what the training profile needs.
 run_phase build-kernels 240 "$OUT/build.log" ninja -C "$BUILD" -j"$J" test_splat test_geom \
