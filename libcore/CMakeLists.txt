@@ -75,6 +75,14 @@ gh_module(templates DEPS core_base CGAL::CGAL)
 gh_module(teacher DEPS core_base core_templates)
 gh_module(splat TORCH DEPS core_base)
 gh_module(geom TORCH DEPS core_base core_templates)
+# The z-buffer's two passes recompute each depth and compare bits, and the tile binning counts and
+# then writes each splat's tiles: no multiply-add contraction there, so both copies round alike.
+if(TARGET core_geom_cuda)
+  set_source_files_properties(geom/cuda/mesh_raster_fwd.cu TARGET_DIRECTORY core_geom_cuda
+                              PROPERTIES COMPILE_OPTIONS -fmad=false)
+  set_source_files_properties(splat/cuda/tile_binning.cu TARGET_DIRECTORY core_splat_cuda
+                              PROPERTIES COMPILE_OPTIONS -fmad=false)
+endif()
 gh_module(model TORCH DEPS core_base core_templates core_splat core_geom core_teacher)
 if(GH_CUDA AND GH_NCCL)
   set_source_files_properties(model/distributed.cpp TARGET_DIRECTORY core_model_obj PROPERTIES

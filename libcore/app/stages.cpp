@@ -13,6 +13,7 @@
 #include "base/log.h"
 #include "base/rng.h"
 #include "base/runrecord.h"
+#include "base/torch_device.h"
 #include "eval/features.h"
 #include "eval/metrics.h"
 #include "geom/mesh_raster.h"
@@ -58,7 +59,7 @@ void CheckCommon(const std::string& network, double trunc, int res, int threads,
   GH_CHECK_OPTION(trunc >= 0.0 && trunc <= 2.0, "trunc", "must lie in [0, 2]");
   GH_CHECK_OPTION(res >= 16 && res <= 4096, "res", "must lie in [16, 4096] pixels");
   GH_CHECK_OPTION(threads >= 0, "threads", "must be >= 0 (0 = all cores)");
-  GH_CHECK_OPTION(device == "cpu" || device.rfind("cuda", 0) == 0, "device", "must be cpu or cuda");
+  ParseTorchDevice(device);  // before any input is read: a bad or unavailable device is exit 2
 }
 
 // Writes every output of one view under `dir/prefix_*`.

@@ -44,8 +44,9 @@ TEST(CudaTrain, LossCurveFollowsTheCpuRun) {
   const auto gpu = ReadStats(dir / "gpu" / "stats.jsonl");
   ASSERT_EQ(cpu.size(), gpu.size());
   ASSERT_GE(cpu.size(), 3u);
-  // Same seed, same data order: the losses differ by float rounding (other summation orders, the
-  // GPU's exp), which grows over the steps. First tick within 1%, later ones within 10%.
+  // Same seed, same data order and latents (drawn on the CPU); what differs is float rounding
+  // (summation orders, the GPU's exp) and the synthesis layers' noise inputs, drawn by each
+  // device's own generator (their strengths start at 0). First tick within 1%, later ones 10%.
   for (size_t i = 0; i < cpu.size(); ++i) {
     for (const char* key : {"G/rgb", "G/mask", "G/seg"}) {
       const double a = cpu[i][key], b = gpu[i][key];
