@@ -173,7 +173,7 @@ if [ -z "${GH_GPU_SKIP_PROFILE:-}" ] && [ -x "$BUILD/tools/train" ]; then
   prep() {
     set -e
     "$T/make-dataset" templates --out "$P/templates"
-    "$T/make-dataset" capture --out "$P/captures" --subjects 3 --cameras 6 --res 96 --seed 1000
+    "$T/make-dataset" capture --out "$P/captures" --subjects 3 --cameras 16 --res 96 --seed 1000
     for s in 0 1 2; do
       "$T/fit-hair" --capture "$P/captures/subject_00$s" --template "$P/templates/hair.obj" \
         --out "$P/fits/subject_00$s.ply" --iterations 30 --render-size 96 --device cuda \
