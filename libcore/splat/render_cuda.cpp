@@ -6,6 +6,7 @@
 #if defined(GH_WITH_CUDA)
 
 #include <limits>
+#include <type_traits>
 
 #include "base/cuda_stream.h"
 #include "base/error.h"
@@ -78,7 +79,24 @@ CudaForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) 
   kc::WriteTilePairs<T>(shape, splat_ptr, ends.data_ptr<int32_t>(), keys_ptr,
                         ids.data_ptr<int32_t>(), stream);
   const int key_bits = KeyBits(num_tiles);
-  torch::Tensor sort_temp = Scratch(kc::SortTempBytes(pairs, key_bits), in.means);
+  torch::Tensor sort_temp =
+      Scratch(kc::SortTempBytes(pairs, std::is_same_v<T, double> ? 64 : key_bits), in.means);
+  if constexpr (std::is_same_v<T, double>) {
+    // Pre-sort by the float64 depth (stable), so the main sort's float32 depths tie-break exactly.
+    torch::Tensor depth_keys = torch::empty({pairs}, i64),
+                  depth_sorted = torch::empty({pairs}, i64);
+    torch::Tensor order = torch::arange(pairs, i32), order_sorted = torch::empty({pairs}, i32);
+    kc::PairDepthKeys(splat_ptr, ids.data_ptr<int32_t>(), pairs,
+                      reinterpret_cast<uint64_t*>(depth_keys.data_ptr<int64_t>()), stream);
+    kc::SortTilePairs(reinterpret_cast<const uint64_t*>(depth_keys.data_ptr<int64_t>()),
+                      reinterpret_cast<uint64_t*>(depth_sorted.data_ptr<int64_t>()),
+                      order.data_ptr<int32_t>(), order_sorted.data_ptr<int32_t>(), pairs, 64,
+                      sort_temp.data_ptr<uint8_t>(), sort_temp.numel(), stream);
+    const torch::Tensor index = order_sorted.to(torch::kInt64);
+    keys = keys.index_select(0, index);
+    ids = ids.index_select(0, index);
+    keys_ptr = reinterpret_cast<uint64_t*>(keys.data_ptr<int64_t>());
+  }
   kc::SortTilePairs(keys_ptr, keys_sorted_ptr, ids.data_ptr<int32_t>(),
                     ids_sorted.data_ptr<int32_t>(), pairs, key_bits, sort_temp.data_ptr<uint8_t>(),
                     sort_temp.numel(), stream);

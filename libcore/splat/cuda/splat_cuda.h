@@ -85,6 +85,12 @@ void InclusiveScan(const int32_t* in, int32_t* out, int64_t n, void* temp, size_
 template <typename T>
 void WriteTilePairs(const SplatShape& shape, const ScreenSplat<T>* splats, const int32_t* pair_ends,
                     uint64_t* keys, int32_t* gaussians, void* stream);
+// For float64 scenes: keys [P] = the float64 bits of each pair's Gaussian depth (positive, so they
+// sort like the depths), for a stable pre-sort that makes the float32 depth key of the main sort
+// exact (equal float32 depths then keep their float64 order, as on the CPU).
+// splats [G], gaussians [P] -> depth_keys [P].
+void PairDepthKeys(const ScreenSplat<double>* splats, const int32_t* gaussians, int64_t pairs,
+                   uint64_t* depth_keys, void* stream);
 // Stable radix sort of P pairs by key (CUB), so each tile's pairs come out front to back, ties
 // in Gaussian order as on the CPU. keys_in/gaussians_in [P] -> keys_out/gaussians_out [P].
 // key_bits: bits of the key to sort (32 + the bits of K; tile K is the sentinel of unused slots).

@@ -94,9 +94,25 @@ __global__ void TileRangesKernel(const uint64_t* __restrict__ keys, int64_t pair
   }
 }
 
+__global__ void PairDepthKeysKernel(const ScreenSplat<double>* __restrict__ splats,
+                                    const int32_t* __restrict__ gaussians, int64_t pairs,
+                                    uint64_t* depth_keys) {
+  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  if (i >= pairs) return;
+  depth_keys[i] = static_cast<uint64_t>(__double_as_longlong(splats[gaussians[i]].depth));
+}
+
 constexpr int kThreads = 256;
 
 }  // namespace
+
+void PairDepthKeys(const ScreenSplat<double>* splats, const int32_t* gaussians, int64_t pairs,
+                   uint64_t* depth_keys, void* stream) {
+  if (pairs == 0) return;
+  PairDepthKeysKernel<<<BlocksFor(pairs, kThreads), kThreads, 0, AsStream(stream)>>>(
+      splats, gaussians, pairs, depth_keys);
+  GH_CUDA_CHECK_LAUNCH("PairDepthKeysKernel");
+}
 
 template <typename T>
 void CountTiles(const SplatShape& shape, const ScreenSplat<T>* splats, int32_t* tile_counts,
