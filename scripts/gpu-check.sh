@@ -4,6 +4,7 @@
 # builds with all cores, runs the CUDA tests, the benchmark and a few steps of the paper profile.
 # Phases run in order of importance, each under its own time limit, so a slow machine still
 # returns the kernel tests and the benchmark; a failing phase is logged and the next one runs.
+# Rerun it on the same (still warm) machine to go on: build-gpu is kept and ninja continues.
 #
 #   scripts/gpu-check.sh            (from the repository root; logs under $OUT, default ./gpu-logs)
 #   GH_GPU_BUDGET_S=480             total seconds (default 480: about 8 minutes)
@@ -131,8 +132,9 @@ run_phase configure 120 "$OUT/build.log" \
   ${GH_GPU_CMAKE_ARGS:-} || { grep -E "CUDA:|Error|error" "$OUT/build.log" | tail -20; exit 4; }
 grep -E "^-- CUDA:" "$OUT/build.log" | tee -a "$SUMMARY"
 # Kernels and their tests first, then what the training profile needs.
-run_phase build-kernels 240 "$OUT/build.log" ninja -C "$BUILD" -j"$J" test_splat test_geom \
-  splat_bench || tail -30 "$OUT/build.log"
+# (test_splat and test_geom link their modules' archives only; splat_bench links all of libcore.)
+run_phase build-kernels 200 "$OUT/build.log" ninja -C "$BUILD" -j"$J" test_splat test_geom \
+  || tail -30 "$OUT/build.log"
 
 # --- CUDA tests -----------------------------------------------------------------------------
 TESTS="$OUT/tests.log"
@@ -147,6 +149,8 @@ done
   "$BUILD/tests/test_splat" --gtest_filter='-Cuda*' --gtest_color=no
 
 # --- Benchmark ------------------------------------------------------------------------------
+run_phase build-bench 200 "$OUT/build.log" ninja -C "$BUILD" -j"$J" splat_bench \
+  || tail -30 "$OUT/build.log"
 if [ -x "$BUILD/bench/splat_bench" ]; then
   run_phase "splat_bench --device cuda" 90 "$OUT/bench.log" "$BUILD/bench/splat_bench" \
     --device cuda 1
@@ -154,7 +158,7 @@ if [ -x "$BUILD/bench/splat_bench" ]; then
 fi
 
 # --- Training: the CUDA tests of model and app, then the paper profile -----------------------
-run_phase build-train 200 "$OUT/build.log" ninja -C "$BUILD" -j"$J" test_model test_app train \
+run_phase build-train 150 "$OUT/build.log" ninja -C "$BUILD" -j"$J" test_model test_app train \
   make-dataset fit-hair build-pca || tail -30 "$OUT/build.log"
 for t in model app; do
   [ -x "$BUILD/tests/test_$t" ] || continue
