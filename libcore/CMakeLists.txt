@@ -21,16 +21,38 @@ function(gh_module name)
     target_link_libraries(core_${name} INTERFACE ${deps})
     return()
   endif()
+  # CUDA kernels of the module (NAME/cuda/*.cu): compiled whenever nvcc exists, linked with GH_CUDA
+  # (the static CUDA runtime also gives the glue the toolkit's headers).
+  file(GLOB cuda_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/cuda/*.cu)
+  set(link_kernels OFF)
+  if(cuda_srcs AND GH_NVCC_FOUND)
+    add_library(core_${name}_cuda OBJECT ${cuda_srcs})
+    target_include_directories(core_${name}_cuda PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+    # Kernels are plain C++/CUDA (no torch): -Xcompiler passes the project's warnings through.
+    target_compile_options(core_${name}_cuda PRIVATE --expt-relaxed-constexpr -lineinfo
+                           -Xcompiler=-Wall,-Wextra,-Wno-unused-parameter)
+    set_target_properties(core_${name}_cuda PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
+    if(GH_CUDA)
+      set(link_kernels ON)
+      list(APPEND deps CUDA::cudart_static)
+    endif()
+  endif()
   add_library(core_${name}_obj OBJECT ${srcs})
   target_include_directories(core_${name}_obj PUBLIC ${includes})
   target_link_libraries(core_${name}_obj PUBLIC ${deps})
   if(M_TORCH)
     target_precompile_headers(core_${name}_obj REUSE_FROM gh_torch_pch)
   endif()
-  add_library(core_${name} STATIC $<TARGET_OBJECTS:core_${name}_obj>)
+  set(objects $<TARGET_OBJECTS:core_${name}_obj>)
+  if(link_kernels)
+    list(APPEND objects $<TARGET_OBJECTS:core_${name}_cuda>)
+  elseif(TARGET core_${name}_cuda)
+    add_dependencies(core_${name}_obj core_${name}_cuda)  # built (checked) in every build
+  endif()
+  add_library(core_${name} STATIC ${objects})
   target_include_directories(core_${name} PUBLIC ${includes})
   target_link_libraries(core_${name} PUBLIC ${deps})
-  set(GH_MODULE_OBJECTS ${GH_MODULE_OBJECTS} $<TARGET_OBJECTS:core_${name}_obj> PARENT_SCOPE)
+  set(GH_MODULE_OBJECTS ${GH_MODULE_OBJECTS} ${objects} PARENT_SCOPE)
   set(GH_MODULE_DEPS ${GH_MODULE_DEPS} ${deps} PARENT_SCOPE)
 endfunction()
 
@@ -53,7 +75,20 @@ gh_module(templates DEPS core_base CGAL::CGAL)
 gh_module(teacher DEPS core_base core_templates)
 gh_module(splat TORCH DEPS core_base)
 gh_module(geom TORCH DEPS core_base core_templates)
+# The z-buffer's two passes recompute each depth and compare bits, and the tile binning counts and
+# then writes each splat's tiles: no multiply-add contraction there, so both copies round alike.
+if(TARGET core_geom_cuda)
+  set_source_files_properties(geom/cuda/mesh_raster_fwd.cu TARGET_DIRECTORY core_geom_cuda
+                              PROPERTIES COMPILE_OPTIONS -fmad=false)
+  set_source_files_properties(splat/cuda/tile_binning.cu TARGET_DIRECTORY core_splat_cuda
+                              PROPERTIES COMPILE_OPTIONS -fmad=false)
+endif()
 gh_module(model TORCH DEPS core_base core_templates core_splat core_geom core_teacher)
+if(GH_CUDA AND GH_NCCL)
+  set_source_files_properties(model/distributed.cpp TARGET_DIRECTORY core_model_obj PROPERTIES
+      COMPILE_DEFINITIONS USE_C10D_NCCL
+      INCLUDE_DIRECTORIES "${GH_NCCL_INCLUDE_DIR};${CUDAToolkit_INCLUDE_DIRS}")
+endif()
 gh_module(eval TORCH DEPS core_base)
 gh_module(app TORCH DEPS core_model core_eval core_teacher core_splat)
 # Where this build puts the viewer page (one of the places `--viewer` looks). No torch in that
@@ -61,6 +96,23 @@ gh_module(app TORCH DEPS core_model core_eval core_teacher core_splat)
 set_source_files_properties(app/viewer.cpp TARGET_DIRECTORY core_app_obj PROPERTIES
                             COMPILE_DEFINITIONS GH_VIEWER_BUNDLE_DIR="${GH_VIEWER_DIST}"
                             SKIP_PRECOMPILE_HEADERS ON)
+
+# Without GH_CUDA but with nvcc: the LibTorch glue of the CUDA branches (*_cuda.cpp, and the
+# dispatching files, whose CUDA branches are compiled only under GH_WITH_CUDA) is compiled here
+# against whichever LibTorch was found, so a glue error shows on CPU-only machines too. Never
+# linked: the CUDA stream accessor is a stand-in there (base/cuda_stream.h).
+if(GH_NVCC_FOUND AND NOT GH_CUDA)
+  # The dispatching files too, so their GH_WITH_CUDA branches are compiled.
+  file(GLOB glue_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*_cuda.cpp)
+  list(APPEND glue_srcs ${CMAKE_CURRENT_SOURCE_DIR}/splat/render.cpp
+       ${CMAKE_CURRENT_SOURCE_DIR}/geom/mesh_raster.cpp ${PROJECT_SOURCE_DIR}/bench/splat_bench.cpp)
+  add_library(gh_cuda_glue_check OBJECT ${glue_srcs})
+  target_include_directories(gh_cuda_glue_check PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                             ${CMAKE_CURRENT_BINARY_DIR}/generated)
+  target_link_libraries(gh_cuda_glue_check PRIVATE ${GH_EXTERNAL_DEPS} ${TORCH_LIBRARIES})
+  target_compile_definitions(gh_cuda_glue_check PRIVATE GH_WITH_CUDA GH_CUDA_COMPILE_CHECK)
+  add_dependencies(core_splat_obj gh_cuda_glue_check)
+endif()
 
 # The shared library links the external dependencies only (module archives are inside it).
 list(FILTER GH_MODULE_DEPS EXCLUDE REGEX "^core_")

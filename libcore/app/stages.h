@@ -19,7 +19,7 @@ struct RenderOptions {
   bool mesh = false;                     // write the hair and face meshes (OBJ) per seed
   bool viewer = false;                   // write viewer/index.html showing the .ply (implies ply)
   bool normals = true;                   // render the hair-mesh normal map per view
-  std::string device = "cpu";            // torch device (the rasterizers run on the CPU)
+  std::string device = "cpu";            // torch device: cpu, cuda or cuda:N (CUDA builds)
   int threads = 2;                       // CPU threads
   // Evaluation (nothing is evaluated unless `metrics` names something).
   std::string metrics;      // comma list of fid (all/front/back), fid_swap, fidelity, id
@@ -54,7 +54,7 @@ struct SwapOptions {
   int steps = 5;               // images of an interpolation strip
   bool ply = false;            // write 3DGS .ply files of every swap
   bool viewer = false;         // write viewer/index.html; exports every row's .ply (implies ply)
-  std::string device = "cpu";  // torch device (the rasterizers run on the CPU)
+  std::string device = "cpu";  // torch device: cpu, cuda or cuda:N (CUDA builds)
   int threads = 2;             // CPU threads
   void Check() const;
 };

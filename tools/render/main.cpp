@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
   app.add_flag("--viewer", o.viewer,
                "write viewer/index.html, a 3D viewer of the .ply files (implies --ply)");
   app.add_flag("--normals,!--no-normals", o.normals, "render hair-mesh normal maps");
-  app.add_option("--device", o.device, "cpu or cuda")->capture_default_str();
+  app.add_option("--device", o.device, "cpu, cuda or cuda:N (CUDA builds)")->capture_default_str();
   app.add_option("--threads", o.threads, "CPU threads (0 = all)")->capture_default_str();
   app.add_option("--metrics", o.metrics, "comma list of fid, fid_swap, fidelity, id");
   app.add_option("--data", o.data, "teacher data set for FID reals (default: render the teacher)");
