@@ -139,6 +139,48 @@ bool ProjectToPixel(const Camera& camera, int width, int height,
   return true;
 }
 
+namespace {
+// A studio camera that this pipeline can use: a pinhole (no distortion model is applied, so a
+// non-zero one would be silently wrong), positive focal lengths, a rigid [R|t] with a sane
+// translation, and a centre outside the head (world units; the head lies inside [-0.5, 0.5]^3).
+void ValidateKrtCamera(const std::string& path, const KrtCamera& cam, size_t line) {
+  const std::string where = "camera '" + cam.name + "' (line " + std::to_string(line) + "): ";
+  if (cam.name.empty()) throw InputError(path, where + "empty camera name");
+  const Eigen::Matrix3d& k = cam.k_pixels;
+  if (!(k(0, 0) > 0 && k(1, 1) > 0)) {
+    throw InputError(path, where + "focal lengths K[0][0] and K[1][1] must be positive");
+  }
+  if (k(1, 0) != 0 || k(2, 0) != 0 || k(2, 1) != 0 || k(2, 2) != 1) {
+    throw InputError(path, where + "K must be upper triangular with K[2] = (0, 0, 1)");
+  }
+  if (std::abs(k(0, 1)) > 1e-6 * k(0, 0)) throw InputError(path, where + "K has a skew term");
+  for (double d : cam.distortion) {
+    if (d != 0) {
+      throw InputError(path, where +
+                                 "non-zero lens distortion is not supported (undistort the "
+                                 "images and write zeros)");
+    }
+  }
+  const Eigen::Matrix3d r = cam.cam_from_world.block<3, 3>(0, 0);
+  const double orthogonality =
+      (r * r.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (orthogonality > 1e-4 || r.determinant() < 0) {
+    throw InputError(path, where + "R is not a rotation (R R^T differs from I by " +
+                               std::to_string(orthogonality) + ", det " +
+                               std::to_string(r.determinant()) + ")");
+  }
+  const Eigen::Vector3d t = cam.cam_from_world.block<3, 1>(0, 3);
+  const double distance = (-r.transpose() * t).norm();
+  constexpr double kMinDistance = 0.5, kMaxDistance = 1e3;
+  if (!(distance >= kMinDistance && distance <= kMaxDistance)) {
+    throw InputError(path, where + "camera centre lies " + std::to_string(distance) +
+                               " world units from the head centre (expected " +
+                               std::to_string(kMinDistance) + " to " +
+                               std::to_string(kMaxDistance) + ")");
+  }
+}
+}  // namespace
+
 std::vector<KrtCamera> ReadKrt(const std::string& path) {
   const std::string text = ReadText(path);
   std::istringstream in(text);
@@ -177,6 +219,7 @@ std::vector<KrtCamera> ReadKrt(const std::string& path) {
   skip_blank();
   while (i < lines.size()) {
     KrtCamera cam;
+    const size_t first_line = i + 1;
     std::string name = lines[i];
     name.erase(0, name.find_first_not_of(" \t"));
     name.erase(name.find_last_not_of(" \t") + 1);
@@ -191,6 +234,13 @@ std::vector<KrtCamera> ReadKrt(const std::string& path) {
     for (int r = 0; r < 3; ++r) {
       auto row = read_numbers(4, "a row of [R|t]");
       for (int c = 0; c < 4; ++c) cam.cam_from_world(r, c) = row[c];
+    }
+    ValidateKrtCamera(path, cam, first_line);
+    for (const auto& other : cameras) {
+      if (other.name == cam.name) {
+        throw InputError(path, "line " + std::to_string(first_line) + ": camera name '" + cam.name +
+                                   "' appears twice");
+      }
     }
     cameras.push_back(cam);
     skip_blank();

@@ -41,6 +41,14 @@ Json ParseIniValue(const std::string& raw) {
 Json ReadConfigFile(const fs::path& path) {
   const std::string text = ReadText(path);
   const auto first = text.find_first_not_of(" \t\r\n");
+  // A JSON array or scalar would otherwise pass as INI (a '[...]' line reads as a section).
+  if (first != std::string::npos && text[first] == '[') {
+    const Json parsed = Json::parse(text, nullptr, false);
+    if (!parsed.is_discarded()) {
+      throw InputError(path.string(), std::string("config must be a JSON object, got a JSON ") +
+                                          parsed.type_name());
+    }
+  }
   if (first != std::string::npos && text[first] == '{') {
     Json json = ReadJson(path);
     if (!json.is_object()) throw InputError(path.string(), "config must be a JSON object");

@@ -1,9 +1,14 @@
 #include "base/fileio.h"
 
+#include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <random>
+#include <regex>
 #include <sstream>
 
 #include "base/error.h"
@@ -18,7 +23,86 @@ fs::path TempPathFor(const fs::path& path) {
   temp += ".tmp" + std::to_string(getpid()) + "_" + std::to_string(rng() % 1000000000ULL);
   return temp;
 }
+
+const std::regex& TempPattern() {
+  static const std::regex pattern(R"(.*\.tmp(\d+)_\d+.*)");
+  return pattern;
+}
+
+// strerror in lower case: "cannot write x: no space left on device".
+std::string ErrnoText(int err) {
+  std::string text = std::strerror(err);
+  if (!text.empty()) text[0] = static_cast<char>(std::tolower(static_cast<unsigned char>(text[0])));
+  return text;
+}
+
+// Writes all of `bytes` to a new file `temp`; throws an Error naming `final_path` on any failure.
+void WriteFileChecked(const fs::path& temp, const fs::path& final_path, const std::string& bytes) {
+  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw Error("cannot write " + final_path.string() + ": " + ErrnoText(errno));
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int err = n < 0 ? errno : ENOSPC;  // a zero-byte write means no room
+      ::close(fd);
+      throw Error("cannot write " + final_path.string() + ": " + ErrnoText(err));
+    }
+    done += static_cast<size_t>(n);
+  }
+  // Network and quota file systems may report a failed write only at close.
+  if (::close(fd) != 0)
+    throw Error("cannot write " + final_path.string() + ": " + ErrnoText(errno));
+}
 }  // namespace
+
+void WriteBytesAtomic(const fs::path& path, const std::string& bytes) {
+  WriteAtomic(path, [&](const fs::path& temp) { WriteFileChecked(temp, path, bytes); });
+}
+
+bool IsTempName(const fs::path& path) {
+  return std::regex_match(path.filename().string(), TempPattern());
+}
+
+int RemoveStaleTemps(const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return 0;
+  int removed = 0;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    std::smatch match;
+    const std::string name = entry.path().filename().string();
+    if (!std::regex_match(name, match, TempPattern()) || !entry.is_regular_file(ec)) continue;
+    long long pid = 0;
+    try {
+      pid = std::stoll(match[1].str());
+    } catch (const std::exception&) {
+      continue;
+    }
+    // Ours, or a process that still runs (a parallel job writing into the same folder): keep.
+    if (pid == getpid() ||
+        (pid > 0 && pid < (1LL << 31) && ::kill(static_cast<pid_t>(pid), 0) == 0))
+      continue;
+    if (fs::remove(entry.path(), ec)) ++removed;
+  }
+  return removed;
+}
+
+void RequireWritableDir(const fs::path& dir, const std::string& option) {
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) {
+    throw OptionError(option, dir.string() + " exists and is not a folder");
+  }
+  fs::create_directories(dir, ec);
+  if (ec) throw OptionError(option, "cannot create folder " + dir.string() + ": " + ec.message());
+  const fs::path probe = dir / (".write-probe.tmp" + std::to_string(getpid()) + "_0");
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    throw OptionError(option, "folder " + dir.string() + " is not writable: " + ErrnoText(errno));
+  }
+  ::close(fd);
+  fs::remove(probe, ec);
+}
 
 void WriteAtomic(const fs::path& path,
                  const std::function<void(const fs::path& temp_path)>& write_to) {
@@ -45,13 +129,7 @@ void WriteAtomic(const fs::path& path,
 }
 
 void WriteTextAtomic(const fs::path& path, const std::string& text) {
-  WriteAtomic(path, [&](const fs::path& temp) {
-    std::ofstream out(temp, std::ios::binary);
-    if (!out) throw Error("cannot write " + temp.string());
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
-    out.close();
-    if (!out) throw Error("write failed for " + temp.string());
-  });
+  WriteBytesAtomic(path, text);
 }
 
 std::string ReadText(const fs::path& path) {

@@ -17,6 +17,19 @@ using Json = nlohmann::json;
 void WriteAtomic(const fs::path& path,
                  const std::function<void(const fs::path& temp_path)>& write_to);
 void WriteTextAtomic(const fs::path& path, const std::string& text);
+// The same for bytes made in memory: every write, the fsync and the close are checked, so a full
+// disk ends in an Error that names `path` and says "no space left on device", with no temporary
+// file left and the previous file (if any) untouched.
+void WriteBytesAtomic(const fs::path& path, const std::string& bytes);
+
+// Our temporaries are named `<final>.tmp<pid>_<n><ext>`: never inputs of a stage.
+bool IsTempName(const fs::path& path);
+// Removes the temporaries in `dir` (not recursive) whose writing process no longer runs, so a
+// killed run's leftovers go at the next start; returns how many were removed.
+int RemoveStaleTemps(const fs::path& dir);
+// Creates `dir` if needed and proves it writable by creating and removing a probe file, so a
+// stage finds an impossible --out before its work, not after. Throws OptionError on `option`.
+void RequireWritableDir(const fs::path& dir, const std::string& option);
 std::string ReadText(const fs::path& path);  // throws InputError when missing or unreadable
 
 // JSON with doubles at full round-trip precision.

@@ -1,9 +1,11 @@
 #include "base/image.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 #include "base/error.h"
 #include "base/fileio.h"
@@ -12,15 +14,42 @@ namespace gh {
 
 namespace OIIO_ns = OIIO;
 
-Image ReadImage(const std::string& path) {
-  RequireFile(path, "image");
+namespace {
+// Header sizes are checked before any pixel buffer is allocated: sane limits, and for PNG (deflate
+// compresses at most ~1032:1) the file's size, so a 100000 x 100000 header is a clear error.
+constexpr int64_t kMaxImageSide = 32768;
+constexpr int64_t kMaxImageValues = int64_t{1} << 28;
+
+std::unique_ptr<OIIO_ns::ImageInput> OpenImage(const std::string& path, const char* what) {
+  RequireFile(path, what);
   auto in = OIIO_ns::ImageInput::open(path);
   if (!in) throw InputError(path, "cannot read image (" + OIIO_ns::geterror() + ")");
   const OIIO_ns::ImageSpec& spec = in->spec();
-  Image image(spec.width, spec.height, spec.nchannels);
-  if (image.width <= 0 || image.height <= 0 || image.channels <= 0) {
-    throw InputError(path, "image has no pixels");
+  const int64_t w = spec.width, h = spec.height, c = spec.nchannels;
+  if (w <= 0 || h <= 0 || c <= 0) throw InputError(path, "image has no pixels");
+  const std::string size =
+      std::to_string(w) + " x " + std::to_string(h) + " x " + std::to_string(c);
+  if (w > kMaxImageSide || h > kMaxImageSide || c > 16 || w * h * c > kMaxImageValues) {
+    throw InputError(path, "image header claims " + size + " values, more than this tool reads");
   }
+  std::error_code ec;
+  const uintmax_t file_bytes = fs::file_size(path, ec);
+  const int64_t raw_bytes = w * h * c * static_cast<int64_t>(spec.format.size());
+  if (!ec && std::string(in->format_name()) == "png" &&
+      static_cast<uintmax_t>(raw_bytes) > 1100 * file_bytes + 65536) {
+    throw InputError(path, "image header claims " + size + " pixels, too many for a " +
+                               std::to_string(file_bytes) + "-byte file (truncated or corrupt)");
+  }
+  return in;
+}
+}  // namespace
+
+void CheckImageHeader(const std::string& path) { OpenImage(path, "image")->close(); }
+
+Image ReadImage(const std::string& path) {
+  auto in = OpenImage(path, "image");
+  const OIIO_ns::ImageSpec& spec = in->spec();
+  Image image(spec.width, spec.height, spec.nchannels);
   if (!in->read_image(0, 0, 0, spec.nchannels, OIIO_ns::TypeDesc::FLOAT, image.data.data())) {
     throw InputError(path, "corrupt image (" + in->geterror() + ")");
   }
@@ -32,9 +61,7 @@ Image ReadImage(const std::string& path) {
 }
 
 LabelImage ReadLabelImage(const std::string& path) {
-  RequireFile(path, "label image");
-  auto in = OIIO_ns::ImageInput::open(path);
-  if (!in) throw InputError(path, "cannot read image (" + OIIO_ns::geterror() + ")");
+  auto in = OpenImage(path, "label image");
   const OIIO_ns::ImageSpec& spec = in->spec();
   if (spec.nchannels != 1) {
     throw InputError(path, "expected a single-channel label image, got " +
@@ -60,47 +87,52 @@ bool IsExr(const std::string& path) {
 }
 }  // namespace
 
+namespace {
+// Encodes into memory (OpenImageIO's writers do not all notice a failed write), then writes the
+// bytes with every write checked.
+void EncodeAndWrite(const std::string& path, const OIIO_ns::ImageSpec& spec, OIIO_ns::TypeDesc type,
+                    const void* pixels) {
+  auto out = OIIO_ns::ImageOutput::create(path);
+  if (!out) {
+    throw Error("cannot create image writer for " + path + " (" + OIIO_ns::geterror() + ")");
+  }
+  if (!out->supports("ioproxy"))
+    throw Error("image writer for " + path + " cannot write to memory");
+  std::vector<unsigned char> buffer;
+  OIIO_ns::Filesystem::IOVecOutput proxy(buffer);
+  if (!out->set_ioproxy(&proxy) || !out->open(path, spec) || !out->write_image(type, pixels) ||
+      !out->close()) {
+    throw Error("cannot encode " + path + ": " + out->geterror());
+  }
+  WriteBytesAtomic(path, std::string(buffer.begin(), buffer.end()));
+}
+}  // namespace
+
 void WriteImage(const std::string& path, const Image& image) {
   if (image.empty() || image.data.size() != size_t(image.width) * image.height * image.channels) {
     throw Error("WriteImage: empty or inconsistent image for " + path);
   }
   const bool exr = IsExr(path);
-  WriteAtomic(path, [&](const fs::path& temp) {
-    auto out = OIIO_ns::ImageOutput::create(temp.string());
-    if (!out)
-      throw Error("cannot create image writer for " + path + " (" + OIIO_ns::geterror() + ")");
-    OIIO_ns::ImageSpec spec(image.width, image.height, image.channels,
-                            exr ? OIIO_ns::TypeDesc::FLOAT : OIIO_ns::TypeDesc::UINT8);
-    if (!out->open(temp.string(), spec))
-      throw Error("cannot write " + path + ": " + out->geterror());
-    bool ok;
-    if (exr) {
-      ok = out->write_image(OIIO_ns::TypeDesc::FLOAT, image.data.data());
-    } else {
-      std::vector<uint8_t> bytes(image.data.size());
-      for (size_t i = 0; i < bytes.size(); ++i) {
-        const float v = std::isfinite(image.data[i]) ? std::clamp(image.data[i], 0.0f, 1.0f) : 0.0f;
-        bytes[i] = static_cast<uint8_t>(std::lround(v * 255.0f));
-      }
-      ok = out->write_image(OIIO_ns::TypeDesc::UINT8, bytes.data());
-    }
-    if (!ok || !out->close()) throw Error("cannot write " + path + ": " + out->geterror());
-  });
+  OIIO_ns::ImageSpec spec(image.width, image.height, image.channels,
+                          exr ? OIIO_ns::TypeDesc::FLOAT : OIIO_ns::TypeDesc::UINT8);
+  if (exr) {
+    EncodeAndWrite(path, spec, OIIO_ns::TypeDesc::FLOAT, image.data.data());
+    return;
+  }
+  std::vector<uint8_t> bytes(image.data.size());
+  for (size_t i = 0; i < bytes.size(); ++i) {
+    const float v = std::isfinite(image.data[i]) ? std::clamp(image.data[i], 0.0f, 1.0f) : 0.0f;
+    bytes[i] = static_cast<uint8_t>(std::lround(v * 255.0f));
+  }
+  EncodeAndWrite(path, spec, OIIO_ns::TypeDesc::UINT8, bytes.data());
 }
 
 void WriteLabelImage(const std::string& path, const LabelImage& image) {
   if (image.data.empty() || image.data.size() != size_t(image.width) * image.height) {
     throw Error("WriteLabelImage: empty or inconsistent image for " + path);
   }
-  WriteAtomic(path, [&](const fs::path& temp) {
-    auto out = OIIO_ns::ImageOutput::create(temp.string());
-    if (!out) throw Error("cannot create image writer for " + path);
-    OIIO_ns::ImageSpec spec(image.width, image.height, 1, OIIO_ns::TypeDesc::UINT8);
-    if (!out->open(temp.string(), spec) ||
-        !out->write_image(OIIO_ns::TypeDesc::UINT8, image.data.data()) || !out->close()) {
-      throw Error("cannot write " + path + ": " + out->geterror());
-    }
-  });
+  OIIO_ns::ImageSpec spec(image.width, image.height, 1, OIIO_ns::TypeDesc::UINT8);
+  EncodeAndWrite(path, spec, OIIO_ns::TypeDesc::UINT8, image.data.data());
 }
 
 Image MakeGrid(const std::vector<Image>& cells, int cols, int pad, float pad_value) {

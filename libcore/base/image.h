@@ -41,6 +41,9 @@ struct LabelImage {
 // Reads any image OpenImageIO reads; 8-bit data scaled to [0, 1]. Throws InputError when missing,
 // unreadable or corrupt, naming the path.
 Image ReadImage(const std::string& path);
+// Opens the file and checks its header (readable, sane size for its file size) without decoding
+// the pixels: the fast up-front check of a data set.
+void CheckImageHeader(const std::string& path);
 // Reads an 8-bit single-channel image exactly (no scaling). Throws InputError if it is not one.
 LabelImage ReadLabelImage(const std::string& path);
 

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <map>
 #include <numeric>
+#include <sstream>
 
 #include "base/error.h"
 #include "base/fileio.h"
@@ -37,68 +38,6 @@ std::string Lower(std::string s) {
   return s;
 }
 }  // namespace
-
-TriMesh ReadMesh(const std::string& path) {
-  RequireFile(path, "mesh");
-  QuietOpenMesh();
-  const std::string ext = Lower(fs::path(path).extension().string());
-  if (ext != ".obj" && ext != ".ply") throw InputError(path, "mesh must be .obj or .ply");
-  OmMesh om;
-  om.request_halfedge_texcoords2D();
-  om.request_vertex_texcoords2D();
-  OpenMesh::IO::Options opt =
-      OpenMesh::IO::Options::FaceTexCoord | OpenMesh::IO::Options::VertexTexCoord;
-  // OpenMesh prints reader warnings on std::cerr; keep them, they explain rejected faces.
-  if (!OpenMesh::IO::read_mesh(om, path, opt))
-    throw InputError(path, "cannot read mesh (corrupt or unsupported)");
-  if (om.n_vertices() == 0 || om.n_faces() == 0) throw InputError(path, "mesh has no faces");
-  TriMesh mesh;
-  mesh.vertices.resize(om.n_vertices(), 3);
-  for (auto vh : om.vertices()) {
-    const auto& p = om.point(vh);
-    for (int k = 0; k < 3; ++k) {
-      if (!std::isfinite(p[k]))
-        throw InputError(path, "vertex " + std::to_string(vh.idx()) + " is not finite");
-      mesh.vertices(vh.idx(), k) = p[k];
-    }
-  }
-  mesh.faces.resize(om.n_faces(), 3);
-  const bool face_uv = opt.check(OpenMesh::IO::Options::FaceTexCoord);
-  const bool vertex_uv = opt.check(OpenMesh::IO::Options::VertexTexCoord);
-  std::map<std::pair<double, double>, int> uv_index;
-  std::vector<Eigen::Vector2d> uvs;
-  if (face_uv || vertex_uv) mesh.face_uvs.resize(om.n_faces(), 3);
-  for (auto fh : om.faces()) {
-    int c = 0;
-    for (auto heh : om.fh_range(fh)) {
-      if (c >= 3) throw InputError(path, "face " + std::to_string(fh.idx()) + " is not a triangle");
-      const auto vh = om.to_vertex_handle(heh);
-      mesh.faces(fh.idx(), c) = vh.idx();
-      if (face_uv || vertex_uv) {
-        const auto t = face_uv ? om.texcoord2D(heh) : om.texcoord2D(vh);
-        auto key = std::make_pair(t[0], t[1]);
-        auto it = uv_index.find(key);
-        int idx;
-        if (it == uv_index.end()) {
-          idx = static_cast<int>(uvs.size());
-          uv_index.emplace(key, idx);
-          uvs.emplace_back(t[0], t[1]);
-        } else {
-          idx = it->second;
-        }
-        mesh.face_uvs(fh.idx(), c) = idx;
-      }
-      ++c;
-    }
-  }
-  if (!uvs.empty()) {
-    mesh.uvs.resize(uvs.size(), 2);
-    for (size_t i = 0; i < uvs.size(); ++i) mesh.uvs.row(i) = uvs[i].transpose();
-  } else {
-    mesh.face_uvs.resize(0, 3);
-  }
-  return mesh;
-}
 
 void WriteMesh(const std::string& path, const TriMesh& mesh) {
   const std::string ext = Lower(fs::path(path).extension().string());
@@ -169,10 +108,11 @@ void WriteMesh(const std::string& path, const TriMesh& mesh) {
   if (has_uv && ext == ".obj") opt += OpenMesh::IO::Options::FaceTexCoord;
   if (vertex_uv) opt += OpenMesh::IO::Options::VertexTexCoord;
   if (ext == ".ply") opt += OpenMesh::IO::Options::Binary;
-  WriteAtomic(path, [&](const fs::path& temp) {
-    if (!OpenMesh::IO::write_mesh(om, temp.string(), opt, 17))
-      throw Error("cannot write mesh " + path);
-  });
+  // Encoded in memory, then written with every write checked (OpenMesh ignores a full disk).
+  std::ostringstream bytes;
+  if (!OpenMesh::IO::write_mesh(om, bytes, ext.substr(1), opt, 17))
+    throw Error("cannot encode mesh " + path);
+  WriteBytesAtomic(path, bytes.str());
 }
 
 Eigen::MatrixX3d FaceNormals(const TriMesh& mesh) {

@@ -19,7 +19,9 @@ struct TriMesh {
   bool HasUvs() const { return uvs.rows() > 0; }
 };
 
-// OBJ or PLY by extension. Throws InputError naming the path on failure or an empty mesh.
+// OBJ or PLY by extension, read by checked readers (base/mesh_read.cpp): throws InputError naming
+// the path, line or element and reason for any bad value, index, non-manifold or degenerate face,
+// a vertex beyond 1e4 world units, or an empty mesh; never drops or changes a face.
 TriMesh ReadMesh(const std::string& path);
 void WriteMesh(const std::string& path, const TriMesh& mesh);  // atomic
 

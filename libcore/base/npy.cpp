@@ -1,5 +1,7 @@
 #include "base/npy.h"
 
+#include <algorithm>
+#include <cstdint>
 #include <cstring>
 #include <fstream>
 #include <regex>
@@ -125,11 +127,27 @@ NpyArray ReadNpy(const std::string& path) {
   std::regex num("\\d+");
   for (auto it = std::sregex_iterator(shape.begin(), shape.end(), num);
        it != std::sregex_iterator(); ++it) {
-    a.shape.push_back(std::stoll(it->str()));
+    // Checked against the file's size before anything trusts them (no overflow, no huge shape).
+    const std::string digits = it->str();
+    const uint64_t limit = data.size();
+    uint64_t dim = 0;
+    for (char c : digits) {
+      dim = dim * 10 + static_cast<uint64_t>(c - '0');
+      if (dim > limit) break;
+    }
+    a.shape.push_back(static_cast<int64_t>(std::min<uint64_t>(dim, limit + 1)));
   }
-  const size_t nbytes = static_cast<size_t>(a.NumElements()) * ItemSize(a.dtype);
   const size_t body = offset + header_len;
-  if (data.size() - body != nbytes) {
+  const uint64_t available = data.size() - body;
+  uint64_t nbytes = ItemSize(a.dtype);
+  for (int64_t d : a.shape) {
+    if (d != 0 && nbytes > available / static_cast<uint64_t>(d)) {
+      throw InputError(path, "shape " + shape + " needs more bytes than the file's " +
+                                 std::to_string(available));
+    }
+    nbytes *= static_cast<uint64_t>(d);
+  }
+  if (available != nbytes) {
     throw InputError(path, "data size " + std::to_string(data.size() - body) +
                                " bytes does not match shape (" + std::to_string(nbytes) +
                                " expected)");

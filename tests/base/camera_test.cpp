@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
+
 #include "base/error.h"
 #include "test_util.h"
 
@@ -125,7 +127,6 @@ TEST(Krt, RoundTripWithPixelCentreShift) {
   for (int i = 0; i < 3; ++i) {
     cams.push_back(
         KrtFromCamera(OrbitCamera(i * 50.0, -5.0 * i), 1334, 2048, "40" + std::to_string(i)));
-    cams.back().distortion = {0.01 * i, -0.02, 0.0, 0.001, 0.0};
   }
   // Our frontal camera has c = 0.5, i.e. the centre (W/2, H/2); in KRT that is W/2 - 0.5.
   EXPECT_NEAR(cams[0].k_pixels(0, 2), 1334 / 2.0 - 0.5, 1e-9);
@@ -159,6 +160,43 @@ TEST(Krt, ReadRejectsMalformedFiles) {
     EXPECT_EQ(e.path(), path);
   }
   EXPECT_THROW(ReadKrt((dir / "missing").string()), InputError);
+}
+
+// Each camera that this pipeline cannot use correctly is refused with its name and the reason.
+TEST(Krt, ReadRejectsUnusableCameras) {
+  test::TempDir dir;
+  const KrtCamera good = KrtFromCamera(OrbitCamera(10.0, 5.0), 512, 512, "400001");
+  struct Case {
+    const char* reason;
+    std::function<void(std::vector<KrtCamera>*)> change;
+  };
+  const std::vector<Case> cases = {
+      {"focal lengths", [](auto* c) { (*c)[0].k_pixels.setZero(); }},
+      {"focal lengths", [](auto* c) { (*c)[0].k_pixels(1, 1) = -100; }},
+      {"distortion", [](auto* c) { (*c)[0].distortion[0] = 0.01; }},
+      {"not a rotation", [](auto* c) { (*c)[0].cam_from_world(0, 0) *= 2; }},
+      {"not a rotation", [](auto* c) { (*c)[0].cam_from_world.row(0) *= -1; }},
+      {"from the head centre", [](auto* c) { (*c)[0].cam_from_world.col(3).setZero(); }},
+      {"from the head centre",
+       [](auto* c) { (*c)[0].cam_from_world(0, 3) = 18446744073709551616.0; }},
+      {"appears twice", [](auto* c) { c->push_back(c->front()); }},
+  };
+  for (const Case& test_case : cases) {
+    std::vector<KrtCamera> cams = {good};
+    test_case.change(&cams);
+    const std::string path = (dir / "cameras.krt").string();
+    WriteKrt(path, cams);
+    try {
+      ReadKrt(path);
+      ADD_FAILURE() << "accepted a camera with bad " << test_case.reason;
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.path(), path);
+      EXPECT_NE(std::string(e.what()).find(test_case.reason), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("400001"), std::string::npos) << e.what();
+    }
+  }
+  WriteKrt((dir / "ok.krt").string(), {good});
+  EXPECT_EQ(ReadKrt((dir / "ok.krt").string()).size(), 1u);
 }
 
 TEST(PoseSampler, CoversTheFullCircleWithBackViews) {
