@@ -1,11 +1,13 @@
 #include "test_util.h"
 
+#include <sys/mount.h>
 #include <sys/wait.h>
 
 #include <array>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <random>
 
 namespace gh::test {
@@ -28,6 +30,29 @@ TempDir::~TempDir() {
     std::error_code ec;
     std::filesystem::remove_all(path_, ec);
   }
+}
+
+SmallTmpfs::SmallTmpfs(int size_kb) {
+  const std::string options = "size=" + std::to_string(size_kb) + "k";
+  if (::mount("tmpfs", dir_.path().c_str(), "tmpfs", 0, options.c_str()) == 0) {
+    mounted_ = true;
+  } else {
+    why_ = std::string("cannot mount a tmpfs to fill (needs root): ") + std::strerror(errno);
+  }
+}
+
+SmallTmpfs::~SmallTmpfs() {
+  if (mounted_) ::umount2(dir_.path().c_str(), MNT_DETACH);
+}
+
+int CountTempFiles(const std::filesystem::path& dir) {
+  int count = 0;
+  std::error_code ec;
+  for (auto it = std::filesystem::recursive_directory_iterator(dir, ec);
+       it != std::filesystem::recursive_directory_iterator(); it.increment(ec)) {
+    if (it->path().filename().string().find(".tmp") != std::string::npos) ++count;
+  }
+  return count;
 }
 
 int RunCommand(const std::string& command, std::string* output) {

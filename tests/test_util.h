@@ -20,6 +20,26 @@ class TempDir {
   std::filesystem::path path_;
 };
 
+// A small tmpfs mounted on a fresh folder, to run writers against a full disk. Mounting needs root
+// (CAP_SYS_ADMIN); when it fails, mounted() is false and why() says so, for GTEST_SKIP().
+class SmallTmpfs {
+ public:
+  explicit SmallTmpfs(int size_kb);
+  ~SmallTmpfs();
+  bool mounted() const { return mounted_; }
+  const std::string& why() const { return why_; }
+  const std::filesystem::path& path() const { return dir_.path(); }
+  std::filesystem::path operator/(const std::string& name) const { return dir_.path() / name; }
+
+ private:
+  TempDir dir_;
+  bool mounted_ = false;
+  std::string why_;
+};
+
+// Files in `dir` (recursively) whose names mark them as temporaries (".tmp").
+int CountTempFiles(const std::filesystem::path& dir);
+
 // Runs a shell command, returns its exit status; stdout+stderr go to *output when given.
 int RunCommand(const std::string& command, std::string* output = nullptr);
 
