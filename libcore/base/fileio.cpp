@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <random>
@@ -86,6 +87,18 @@ int RemoveStaleTemps(const fs::path& dir) {
     if (fs::remove(entry.path(), ec)) ++removed;
   }
   return removed;
+}
+
+std::string FileDigest(const fs::path& path) {
+  const std::string bytes = ReadText(path);
+  uint64_t h = 1469598103934665603ULL;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 1099511628211ULL;
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(h));
+  return std::to_string(bytes.size()) + ":" + hex;
 }
 
 void RequireWritableDir(const fs::path& dir, const std::string& option) {

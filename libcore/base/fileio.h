@@ -30,6 +30,10 @@ int RemoveStaleTemps(const fs::path& dir);
 // Creates `dir` if needed and proves it writable by creating and removing a probe file, so a
 // stage finds an impossible --out before its work, not after. Throws OptionError on `option`.
 void RequireWritableDir(const fs::path& dir, const std::string& option);
+
+// A digest of a file's bytes (its size and FNV-1a 64, "<size>:<hex>"), which a stage's manifest
+// records for each of its files so that readers detect files of another or an interrupted run.
+std::string FileDigest(const fs::path& path);
 std::string ReadText(const fs::path& path);  // throws InputError when missing or unreadable
 
 // JSON with doubles at full round-trip precision.

@@ -112,11 +112,12 @@ RasterBuffers RasterizeScreen(const Eigen::MatrixX3d& vertices_in_screen,
     const double max_x = std::max({s.p[0].x(), s.p[1].x(), s.p[2].x()});
     const double min_y = std::min({s.p[0].y(), s.p[1].y(), s.p[2].y()});
     const double max_y = std::max({s.p[0].y(), s.p[1].y(), s.p[2].y()});
-    // Pixel j is sampled at j + 0.5.
-    s.col0 = static_cast<int>(std::max(0.0, std::ceil(min_x - 0.5)));
-    s.col1 = static_cast<int>(std::min(width - 1.0, std::floor(max_x - 0.5)));
-    s.row0 = static_cast<int>(std::max(0.0, std::ceil(min_y - 0.5)));
-    s.row1 = static_cast<int>(std::min(height - 1.0, std::floor(max_y - 0.5)));
+    // Pixel j is sampled at j + 0.5. Clamped on both sides before the cast: a coordinate beyond
+    // the int range (a camera 1e19 units away) would otherwise cast to INT_MIN and loop ~forever.
+    s.col0 = static_cast<int>(std::clamp(std::ceil(min_x - 0.5), 0.0, double(width)));
+    s.col1 = static_cast<int>(std::clamp(std::floor(max_x - 0.5), -1.0, width - 1.0));
+    s.row0 = static_cast<int>(std::clamp(std::ceil(min_y - 0.5), 0.0, double(height)));
+    s.row1 = static_cast<int>(std::clamp(std::floor(max_y - 0.5), -1.0, height - 1.0));
     if (s.col0 > s.col1 || s.row0 > s.row1) continue;
     const int index = static_cast<int>(setups.size());
     setups.push_back(s);

@@ -26,8 +26,11 @@ HairPca RunBuildPca(const BuildPcaOptions& options) {
   Timer timer;
   RequireDir(options.fits, "folder of fitted meshes");
   std::vector<fs::path> paths;
+  RemoveStaleTemps(options.out);
   for (const auto& entry : fs::directory_iterator(options.fits)) {
-    if (entry.is_regular_file() && entry.path().extension() == ".ply")
+    // A killed fit-hair's temporary (subject_3.ply.tmp123_4.ply) is not one more subject.
+    if (entry.is_regular_file() && entry.path().extension() == ".ply" &&
+        !IsTempName(entry.path()))
       paths.push_back(entry.path());
   }
   std::sort(paths.begin(), paths.end());

@@ -152,7 +152,7 @@ void FitHairOptions::Check() const {
   GH_CHECK_OPTION(iterations >= 0, "iterations", "must be >= 0");
   GH_CHECK_OPTION(render_size >= 16 && render_size <= 4096, "render_size", "must be in [16, 4096]");
   GH_CHECK_OPTION(max_views >= 0, "max_views", "must be >= 0 (0 = all cameras)");
-  GH_CHECK_OPTION(lr_jacobian > 0.0 && std::isfinite(lr_jacobian), "lr_jacobian", "must be > 0");
+  GH_CHECK_OPTION(lr_jacobian > 0.0 && lr_jacobian <= 10.0, "lr_jacobian", "must lie in (0, 10]");
   GH_CHECK_OPTION(lr_translation >= 0.0 && std::isfinite(lr_translation), "lr_translation",
                   "must be >= 0");
   GH_CHECK_OPTION(identity_weight >= 0.0, "identity_weight", "must be >= 0");
@@ -241,6 +241,14 @@ FitHairResult RunFitHair(const FitHairOptions& options) {
   options.Check();
   LogHeading("fit-hair");
   Timer timer;
+  // An impossible --out is found now, not after the whole fit; a killed run's temporaries go.
+  {
+    const fs::path out(options.out);
+    const fs::path dir = out.has_parent_path() ? out.parent_path() : fs::path(".");
+    GH_CHECK_OPTION(!fs::is_directory(out), "out", "is a folder, expected a .ply or .obj path");
+    RequireWritableDir(dir, "out");
+    RemoveStaleTemps(dir);
+  }
   omp_set_num_threads(options.threads);
   torch::set_num_threads(options.threads);
   const Capture capture = ReadCapture(options.capture);
@@ -355,6 +363,11 @@ FitHairResult RunFitHair(const FitHairOptions& options) {
       loss = loss + options.smooth_weight *
                         (j.index_select(0, pair_a) - j.index_select(0, pair_b)).pow(2).mean();
     }
+    if (!std::isfinite(loss.item<double>())) {
+      throw Error("fit-hair diverged at iteration " + std::to_string(it + 1) +
+                  ": the loss is not finite (lower --lr-jacobian); " + options.out +
+                  " was not written");
+    }
     loss.backward();
     adam.step();
     result.loss_curve.push_back(data.item<double>());
@@ -370,6 +383,10 @@ FitHairResult RunFitHair(const FitHairOptions& options) {
   torch::NoGradGuard no_grad;
   result.fitted = tmpl;
   result.fitted.vertices = VerticesMatrix(solver.Solve(jacobians, translation)[0]);
+  if (!result.fitted.vertices.allFinite() || result.fitted.vertices.cwiseAbs().maxCoeff() > 1e4) {
+    throw Error("fit-hair diverged: the fitted mesh has non-finite or huge vertices (lower "
+                "--lr-jacobian); " + options.out + " was not written");
+  }
   for (size_t v = 0; v < capture.cameras.size(); ++v) {
     result.iou_after.push_back(HairIou(result.fitted, head, capture.cameras[v], capture.segs[v]));
   }

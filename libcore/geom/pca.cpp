@@ -114,6 +114,10 @@ HairPca ComputeHairPca(const TriMesh& tmpl, const std::vector<TriMesh>& fits,
 void WriteHairPca(const std::string& dir, const HairPca& pca) {
   const fs::path root(dir);
   fs::create_directories(root);
+  // The manifest goes first and comes back last, with the digest of every array: a run killed
+  // in between leaves no pca.json, and arrays of another run never pass as this one's.
+  std::error_code ec;
+  fs::remove(root / "pca.json", ec);
   const int v = pca.NumVertices();
   const int k = pca.NumComponents();
   std::vector<double> mean(pca.mean.data(), pca.mean.data() + pca.mean.size());
@@ -174,6 +178,11 @@ void WriteHairPca(const std::string& dir, const HairPca& pca) {
   manifest["explained_variance_ratio"] = std::vector<double>(
       pca.explained_variance_ratio.data(), pca.explained_variance_ratio.data() + k);
   manifest["files"] = files;
+  Json digests = Json::object();
+  for (const auto& [key, name] : files.items()) {
+    digests[name.get<std::string>()] = FileDigest(root / name.get<std::string>());
+  }
+  manifest["file_digests"] = digests;
   WriteJsonAtomic(root / "pca.json", manifest);
 }
 
@@ -194,8 +203,18 @@ HairPca ReadHairPca(const std::string& dir) {
     throw InputError(manifest_path.string(), "inconsistent sizes or sigma");
   }
   const Json files = JsonGet<Json>(manifest, "files", manifest_path);
+  const Json digests = manifest.value("file_digests", Json::object());
   auto file = [&](const std::string& key) {
-    return root / JsonGet<std::string>(files, key, manifest_path);
+    const std::string name = JsonGet<std::string>(files, key, manifest_path);
+    if (name.empty() || name.find('/') != std::string::npos || name == "..")
+      throw InputError(manifest_path.string(), "file name '" + name + "' is not in the folder");
+    const fs::path path = root / name;
+    const std::string want = digests.is_object() ? digests.value(name, std::string()) : "";
+    if (!want.empty() && FileDigest(path) != want) {
+      throw InputError(path.string(), "does not match pca.json (written by another or an "
+                                      "interrupted build-pca run); rerun build-pca");
+    }
+    return path;
   };
   const std::vector<double> mean = ReadNpyShaped(file("mean"), {v, 3});
   pca.mean = Eigen::Map<const Eigen::VectorXd>(mean.data(), 3 * v);

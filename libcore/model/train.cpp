@@ -8,6 +8,7 @@
 #include <fstream>
 #include <random>
 #include <regex>
+#include <sstream>
 
 #include "base/camera.h"
 #include "base/error.h"
@@ -20,6 +21,7 @@
 #include "model/data.h"
 #include "model/distributed.h"
 #include "model/losses.h"
+#include "model/snapshot_io.h"
 #include "teacher/dataset.h"
 #include "teacher/teacher.h"
 
@@ -60,6 +62,10 @@ void from_json(const Json& nlohmann_json_j, TrainOptions& nlohmann_json_t) {
 }
 
 void TrainOptions::Check() const {
+  for (const auto& [key, value] : Json(*this).items()) {  // no option may be inf or nan
+    GH_CHECK_OPTION(!value.is_number_float() || std::isfinite(value.get<double>()), key,
+                    "must be a finite number");
+  }
   GH_CHECK_OPTION(!data.empty(), "data", "is required (a dataset folder from make-dataset)");
   GH_CHECK_OPTION(!templates.empty(), "templates", "is required (make-dataset templates)");
   GH_CHECK_OPTION(!pca.empty(), "pca", "is required (build-pca output folder)");
@@ -96,26 +102,35 @@ void TrainOptions::Check() const {
                   "and d_mapping_layers must be positive");
   GH_CHECK_OPTION(mbstd_group >= 1, "mbstd_group", "must be at least 1");
   GH_CHECK_OPTION(batch >= 1, "batch", "must be at least 1");
-  GH_CHECK_OPTION(total_kimg > 0, "total_kimg", "must be positive");
-  GH_CHECK_OPTION(g_lr > 0 && d_lr > 0, "g_lr", "and d_lr must be positive");
+  // Finite and in a sane range: inf or 1e30 would run no step, or train on NaN losses.
+  GH_CHECK_OPTION(total_kimg > 0 && total_kimg <= 1e6, "total_kimg", "must lie in (0, 1e6]");
+  GH_CHECK_OPTION(g_lr > 0 && g_lr <= 1 && d_lr > 0 && d_lr <= 1, "g_lr",
+                  "and d_lr must lie in (0, 1]");
+  GH_CHECK_OPTION(std::isfinite(ema_kimg) && ema_kimg <= 1e6, "ema_kimg", "must be finite");
+  GH_CHECK_OPTION(std::isfinite(mapping_lr_mult) && mapping_lr_mult > 0 && mapping_lr_mult <= 1e3,
+                  "mapping_lr_mult", "must lie in (0, 1000]");
   GH_CHECK_OPTION(adam_beta1 >= 0 && adam_beta1 < 1 && adam_beta2 > 0 && adam_beta2 < 1,
                   "adam_beta1", "and adam_beta2 must lie in [0, 1)");
-  GH_CHECK_OPTION(r1_gamma >= 0, "r1_gamma", "must be non-negative");
+  GH_CHECK_OPTION(r1_gamma >= 0 && r1_gamma <= 1e6, "r1_gamma", "must lie in [0, 1e6]");
   GH_CHECK_OPTION(r1_interval >= 1, "r1_interval", "must be at least 1");
-  GH_CHECK_OPTION(ema_rampup >= 0, "ema_rampup", "must be non-negative");
-  GH_CHECK_OPTION(blur_init_sigma >= 0 && blur_fade_kimg >= 0, "blur_init_sigma",
-                  "and blur_fade_kimg must be non-negative");
+  GH_CHECK_OPTION(ema_rampup >= 0 && std::isfinite(ema_rampup), "ema_rampup",
+                  "must be finite and non-negative");
+  GH_CHECK_OPTION(blur_init_sigma >= 0 && blur_init_sigma <= 1e3 && blur_fade_kimg >= 0 &&
+                      std::isfinite(blur_fade_kimg),
+                  "blur_init_sigma", "and blur_fade_kimg must be finite and non-negative");
   GH_CHECK_OPTION(gpc_prob >= 0 && gpc_prob <= 1, "gpc_prob", "must lie in [0, 1]");
-  GH_CHECK_OPTION(gpc_ramp_kimg >= 0, "gpc_ramp_kimg", "must be non-negative");
+  GH_CHECK_OPTION(gpc_ramp_kimg >= 0 && std::isfinite(gpc_ramp_kimg), "gpc_ramp_kimg",
+                  "must be finite and non-negative");
   GH_CHECK_OPTION(face_drop_prob >= 0 && face_drop_prob < 1, "face_drop_prob",
                   "must lie in [0, 1)");
   for (double l : {lambda_adv, lambda_rgb, lambda_mask, lambda_seg, lambda_seg_mesh, lambda_pos,
                    lambda_scale, lambda_uv}) {
-    GH_CHECK_OPTION(l >= 0 && std::isfinite(l), "lambda_*", "loss weights must be >= 0");
+    GH_CHECK_OPTION(l >= 0 && l <= 1e6, "lambda_*", "loss weights must lie in [0, 1e6]");
   }
-  GH_CHECK_OPTION(scale_min_mm > 0 && scale_max_mm > scale_min_mm, "scale_max_mm",
-                  "must exceed scale_min_mm > 0");
-  GH_CHECK_OPTION(kimg_per_tick > 0, "kimg_per_tick", "must be positive");
+  GH_CHECK_OPTION(scale_min_mm > 0 && scale_max_mm > scale_min_mm && scale_max_mm <= 1e4,
+                  "scale_max_mm", "must exceed scale_min_mm > 0 (and be at most 1e4)");
+  GH_CHECK_OPTION(kimg_per_tick > 0 && kimg_per_tick <= 1e6, "kimg_per_tick",
+                  "must lie in (0, 1e6]");
   GH_CHECK_OPTION(snapshot_ticks >= 1, "snapshot_ticks", "must be at least 1");
   GH_CHECK_OPTION(grid_yaws >= 1, "grid_yaws", "must be at least 1");
   GH_CHECK_OPTION(eval_cameras >= 0 && baseline_subjects >= 1, "eval_cameras",
@@ -433,17 +448,11 @@ void SaveSnapshot(const fs::path& path, Generator& g, Generator& g_ema, Discrimi
   archive.write("D", da);
   archive.write("G_opt", goa);
   archive.write("D_opt", doa);
-  WriteAtomic(path, [&](const fs::path& tmp) { archive.save_to(tmp.string()); });
+  WriteArchiveAtomic(path.string(), archive);
 }
 
 torch::serialize::InputArchive OpenSnapshot(const std::string& path) {
-  RequireFile(path, "snapshot");
-  torch::serialize::InputArchive archive;
-  try {
-    archive.load_from(path);
-  } catch (const std::exception& e) {
-    throw InputError(path, std::string("not a readable snapshot (") + e.what() + ")");
-  }
+  torch::serialize::InputArchive archive = OpenCheckedArchive(path);
   c10::IValue format;
   if (!archive.try_read("format", format) || !format.isString() ||
       format.toStringRef() != kSnapshotFormat) {
@@ -455,18 +464,95 @@ torch::serialize::InputArchive OpenSnapshot(const std::string& path) {
 GeneratorConfig ReadGeneratorConfig(torch::serialize::InputArchive& archive,
                                     const std::string& path) {
   c10::IValue text;
-  archive.read("generator_config", text);
+  if (!archive.try_read("generator_config", text) || !text.isString())
+    throw InputError(path, "snapshot has no generator_config");
+  GeneratorConfig config;
   try {
-    return Json::parse(text.toStringRef()).get<GeneratorConfig>();
+    config = Json::parse(text.toStringRef()).get<GeneratorConfig>();
   } catch (const std::exception& e) {
     throw InputError(path, std::string("bad generator_config (") + e.what() + ")");
   }
+  ValidateGeneratorConfig(config, path);
+  return config;
 }
 
 int64_t ReadInt(torch::serialize::InputArchive& archive, const char* key) {
   c10::IValue v;
-  archive.read(key, v);
+  if (!archive.try_read(key, v) || !v.isInt()) throw Error(std::string("no integer '") + key + "'");
   return v.toInt();
+}
+
+// Keeps the lines of a run's .jsonl log up to `kimg` (none when kimg < 0): a resumed run repeats
+// no tick, and a fresh run does not append to an old run's lines.
+void TruncateJsonl(const fs::path& path, double kimg) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return;
+  std::string kept;
+  if (kimg >= 0) {
+    std::istringstream in(ReadText(path));
+    for (std::string line; std::getline(in, line);) {
+      const Json j = Json::parse(line, nullptr, false);
+      if (j.is_object() && j.contains("kimg") && j["kimg"].is_number() &&
+          j["kimg"].get<double>() <= kimg + 1e-9) {
+        kept += line + "\n";
+      }
+    }
+  }
+  WriteTextAtomic(path, kept);
+}
+
+// A header check of every file of the data set, so that a corrupt image fails the run now and
+// names the file, not when it is first sampled hours in.
+void CheckDatasetFiles(const Dataset& dataset) {
+  for (const DatasetEntry& e : dataset.entries) {
+    CheckImageHeader(dataset.ImagePath(e));
+    if (dataset.has_masks) CheckImageHeader(dataset.MaskPath(e));
+    if (dataset.has_segs) CheckImageHeader(dataset.SegPath(e));
+  }
+}
+
+void ResumeFrom(const std::string& latest, Generator& g, Generator& g_ema, Discriminator& d,
+                torch::optim::Adam& g_opt, torch::optim::Adam& d_opt, TrainState* st) {
+  auto archive = OpenSnapshot(latest);
+  const GeneratorConfig stored = ReadGeneratorConfig(archive, latest);
+  if (Json(stored) != Json(g->config())) {
+    throw InputError(latest, "snapshot architecture or assets differ from these options");
+  }
+  try {
+    torch::serialize::InputArchive ga, ea, da, goa, doa;
+    archive.read("G", ga);
+    archive.read("G_ema", ea);
+    archive.read("D", da);
+    archive.read("G_opt", goa);
+    archive.read("D_opt", doa);
+    g->load(ga);
+    g_ema->load(ea);
+    d->load(da);
+    g_opt.load(goa);
+    d_opt.load(doa);
+    st->step = ReadInt(archive, "step");
+    st->nimg = ReadInt(archive, "nimg");
+    st->tick = static_cast<int>(ReadInt(archive, "tick"));
+  } catch (const c10::Error& e) {
+    throw InputError(latest, "corrupt snapshot (" + OneLine(e) + ")");
+  } catch (const InputError&) {
+    throw;
+  } catch (const Error& e) {
+    throw InputError(latest, std::string("corrupt snapshot (") + e.what() + ")");
+  }
+  ValidateLoadedGenerator(*g_ema, latest);
+  if (!AllFinite(*g) || !AllFinite(*d) || st->step < 0 || st->nimg < 0) {
+    throw InputError(latest, "corrupt snapshot: NaN or infinite weights, or a negative step");
+  }
+}
+
+// A run whose losses or weights stop being finite ends here, before it writes anything of the
+// broken state: the last snapshot on disk stays the newest.
+[[noreturn]] void Diverged(long step, const std::string& what, const std::string& last_snapshot) {
+  throw Error("training diverged at step " + std::to_string(step) + ": " + what +
+              " is not finite; nothing of this state was written, the newest snapshot is " +
+              (last_snapshot.empty() ? std::string("none") : last_snapshot) +
+              " (lower --g-lr / --d-lr, then --resume)");
 }
 
 }  // namespace
@@ -560,9 +646,14 @@ std::string FindLatestSnapshot(const std::string& dir) {
 Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& device) {
   auto archive = OpenSnapshot(snapshot_path);
   Generator g(ReadGeneratorConfig(archive, snapshot_path));
-  torch::serialize::InputArchive sub;
-  archive.read("G_ema", sub);
-  g->load(sub);
+  try {
+    torch::serialize::InputArchive sub;
+    archive.read("G_ema", sub);
+    g->load(sub);
+  } catch (const c10::Error& e) {
+    throw InputError(snapshot_path, "corrupt snapshot (" + OneLine(e) + ")");
+  }
+  ValidateLoadedGenerator(*g, snapshot_path);
   g->to(device);
   g->eval();
   return g;
@@ -595,17 +686,20 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   omp_set_num_threads(o.threads);
 
   const fs::path out(o.out);
+  if (main_rank) RemoveStaleTemps(out);  // a killed snapshot's temporary file
   const std::string latest = FindLatestSnapshot(o.out);
   if (!latest.empty() && !o.resume) {
     throw InputError(o.out, "already holds a training run (" +
                                 fs::path(latest).filename().string() +
                                 "); pass --resume to continue it or choose another --out");
   }
-  if (o.resume && latest.empty()) {
-    throw InputError(o.out, "--resume given but the folder holds no network-snapshot-*.pt");
+  const bool resume = o.resume && !latest.empty();
+  if (o.resume && !resume) {
+    LogInfo("--resume: %s holds no network-snapshot-*.pt yet, starting a fresh run", o.out.c_str());
   }
   const Dataset dataset = ReadDataset(o.data);
   if (dataset.entries.empty()) throw InputError(o.data, "dataset has no images");
+  CheckDatasetFiles(dataset);
   if (!dataset.has_masks || !dataset.has_segs) {
     throw InputError(o.data, "dataset lacks masks/ or segs/: training needs both (L_mask, L_seg)");
   }
@@ -676,26 +770,8 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
                                .betas({std::pow(o.adam_beta1, c), std::pow(o.adam_beta2, c)})
                                .eps(1e-8));
   TrainState st;
-  if (o.resume) {
-    auto archive = OpenSnapshot(latest);
-    const GeneratorConfig stored = ReadGeneratorConfig(archive, latest);
-    if (Json(stored) != Json(g->config())) {
-      throw InputError(latest, "snapshot architecture or assets differ from these options");
-    }
-    torch::serialize::InputArchive ga, ea, da, goa, doa;
-    archive.read("G", ga);
-    archive.read("G_ema", ea);
-    archive.read("D", da);
-    archive.read("G_opt", goa);
-    archive.read("D_opt", doa);
-    g->load(ga);
-    g_ema->load(ea);
-    d->load(da);
-    g_opt.load(goa);
-    d_opt.load(doa);
-    st.step = ReadInt(archive, "step");
-    st.nimg = ReadInt(archive, "nimg");
-    st.tick = static_cast<int>(ReadInt(archive, "tick"));
+  if (resume) {
+    ResumeFrom(latest, g, g_ema, d, g_opt, d_opt, &st);
     log("resumed from " + latest + " at step " + std::to_string(st.step));
   }
   {
@@ -731,10 +807,14 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   long tick_steps = 0;
   Timer tick_timer, run_timer;
   TrainSummary summary;
+  if (resume) summary.last_snapshot = latest;
   Progress progress("train steps", total_steps - st.step);
   const long first_step = st.step;
   std::ofstream stats_file, metrics_file;
   if (main_rank) {
+    const double kept_kimg = resume ? st.nimg / 1000.0 : -1.0;
+    TruncateJsonl(out / "stats.jsonl", kept_kimg);
+    TruncateJsonl(out / "metric-fidelity.jsonl", kept_kimg);
     stats_file.open(out / "stats.jsonl", std::ios::app);
     metrics_file.open(out / "metric-fidelity.jsonl", std::ios::app);
   }
@@ -788,7 +868,9 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
       g_loss = g_loss + weights.at(name) * value;
       sums["G/" + name] += value.item<double>();
     }
-    sums["G/total"] += g_loss.item<double>();
+    const double g_total = g_loss.item<double>();
+    if (!std::isfinite(g_total)) Diverged(st.step, "the G loss", summary.last_snapshot);
+    sums["G/total"] += g_total;
     {
       // What the textures make of the Gaussians: median largest axis (mm) and mean opacity.
       // Hair scales far below the texel spacing show up in renders as a lattice of dots.
@@ -825,6 +907,8 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
         sums["D/r1"] += r1.item<double>();
         sums["D/r1_count"] += 1.0;
       }
+      if (!std::isfinite(d_loss.item<double>()))
+        Diverged(st.step, "the D loss", summary.last_snapshot);
       d_loss.backward();
       dp.AverageGradients(d->parameters());
       d_opt.step();
@@ -873,7 +957,10 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
       line["blur_sigma"] = blur_sigma;
       line["gpc_swap_prob"] = swap_p;
       line["timestamp"] = NowUtcIso8601();
-      if (main_rank) stats_file << line.dump() << std::endl;
+      if (main_rank) {
+        stats_file << line.dump() << std::endl;
+        if (!stats_file) throw Error("cannot write " + (out / "stats.jsonl").string());
+      }
       summary.final_stats = line;
       char text[256];
       std::snprintf(text, sizeof(text),
@@ -888,6 +975,8 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
       sums.clear();
       tick_steps = 0;
       if ((st.tick % o.snapshot_ticks == 0 || done) && main_rank) {
+        if (!AllFinite(*g) || !AllFinite(*g_ema) || !AllFinite(*d))
+          Diverged(st.step, "a weight", summary.last_snapshot);
         WriteFakesGrid(g_ema, o, snapshot_name("fakes", ".png"), device);
         if (do_eval) {
           Json m = EvaluateFidelity(g_ema, eval, o, device);

@@ -112,12 +112,21 @@ class StagingDir {
     }
   }
   const fs::path& path() const { return temp_; }
-  void Publish() {
-    if (fs::exists(out_))
-      throw Error("cannot publish " + temp_.string() + ": " + out_.string() + " exists");
+  // With `replace`, a finished `out` of an earlier run is moved aside and removed after the
+  // swap: a run killed at any moment leaves the old dataset or the new one, never a mix.
+  void Publish(bool replace = false) {
+    std::error_code ec;
+    const fs::path old = out_.string() + ".old";
+    if (fs::exists(out_)) {
+      if (!replace)
+        throw Error("cannot publish " + temp_.string() + ": " + out_.string() + " exists");
+      fs::remove_all(old, ec);
+      fs::rename(out_, old);
+    }
     if (out_.has_parent_path()) fs::create_directories(out_.parent_path());
     fs::rename(temp_, out_);
     published_ = true;
+    fs::remove_all(old, ec);
   }
 
  private:
@@ -291,7 +300,12 @@ void RunTeacherDataset(const TeacherDatasetOptions& o) {
           first + num - 1, o.subjects, shard_index, shard_count, o.views, o.res, o.res,
           o.seed + first, o.seed + first + num - 1);
   LogCorrelation();
-  const fs::path out(o.out);
+  // Everything goes to <out>.partial, swapped in at the end (a leftover <out>.old of a run
+  // killed during the swap goes first).
+  std::error_code ec;
+  fs::remove_all(o.out + ".old", ec);
+  StagingDir staging(o.out);
+  const fs::path out = staging.path();
   for (const char* sub : {"images", "masks", "segs"}) fs::create_directories(out / sub);
   PoseSamplerOptions sampler;
   sampler.pitch_mean_deg = o.pitch_mean_deg;
@@ -358,6 +372,7 @@ void RunTeacherDataset(const TeacherDatasetOptions& o) {
       out / "manifest.json",
       MakeDatasetManifest(o.res, TeacherJson(o), ShardJson(shard_index, shard_count, first, num),
                           entries, num, subjects, true, true));
+  staging.Publish(/*replace=*/true);
   const double seconds = timer.Seconds();
   LogInfo("wrote %zu images to %s in %s (%.2f images/s)", entries.size(), o.out.c_str(),
           FormatDuration(seconds).c_str(), entries.size() / std::max(seconds, 1e-9));
@@ -548,6 +563,7 @@ void RunImport(const ImportOptions& o) {
     throw InputError(o.labels, "not an EG3D dataset.json (no 'labels' list)");
   }
   std::vector<ImportItem> items;
+  std::set<std::string> seen_names;
   for (size_t i = 0; i < labels_json["labels"].size(); ++i) {
     const Json& entry = labels_json["labels"][i];
     if (!entry.is_array() || entry.size() != 2 || !entry[0].is_string()) {
@@ -555,6 +571,16 @@ void RunImport(const ImportOptions& o) {
     }
     ImportItem item;
     item.name = entry[0].get<std::string>();
+    // A name is a relative path inside --images, each at most once.
+    const fs::path normal = fs::path(item.name).lexically_normal();
+    if (item.name.empty() || normal.is_absolute() || normal.empty() || *normal.begin() == "..") {
+      throw InputError(o.labels, "label " + std::to_string(i) + ": image name '" + item.name +
+                                     "' is not a relative path inside --images");
+    }
+    if (!seen_names.insert(normal.string()).second) {
+      throw InputError(o.labels, "label " + std::to_string(i) + ": image name '" + item.name +
+                                     "' appears twice");
+    }
     item.label =
         ParseEg3dLabel(entry[1], o.labels, "label " + std::to_string(i) + " (" + item.name + ")");
     items.push_back(item);

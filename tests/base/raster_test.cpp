@@ -179,6 +179,16 @@ TEST(RasterTest, SkipsFacesBehindTheCameraAndDegenerateFaces) {
   EXPECT_GT(CountCovered(RasterizeScreen(screen, Faces({{0, 3, 2}}), 40, 40)), 0);
 }
 
+// Screen coordinates beyond the int range (a camera 1.8e19 world units away) used to cast to
+// INT_MIN and loop for minutes; now such faces clip to the image like any other.
+TEST(RasterTest, HugeScreenCoordinatesFinishAtOnce) {
+  Eigen::MatrixX3d screen(3, 3);
+  screen << 1.8e19, 5, 1.0, 2e19, 5, 1.0, 1.9e19, 30, 1.0;
+  EXPECT_EQ(CountCovered(RasterizeScreen(screen, Faces({{0, 1, 2}}), 40, 40)), 0);
+  screen << -1e30, -1e30, 1.0, 1e30, -1e30, 1.0, 0, 1e30, 1.0;
+  EXPECT_EQ(CountCovered(RasterizeScreen(screen, Faces({{0, 1, 2}}), 40, 40)), 40 * 40);
+}
+
 TEST(RasterTest, RejectsBadIndicesAndSizes) {
   Eigen::MatrixX3d screen(3, 3);
   screen << 5, 5, 1.0, 30, 5, 1.0, 5, 30, 1.0;

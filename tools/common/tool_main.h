@@ -63,6 +63,13 @@ class Stage : public StageBase {
   RunFn run_;
 };
 
+// LibTorch's errors append a C++ backtrace ("Exception raised from ... frame #0 ..."): one line
+// naming the file and the reason is what a user needs.
+inline std::string WithoutBacktrace(const std::string& what) {
+  const auto cut = what.find("\nException raised from");
+  return cut == std::string::npos ? what : what.substr(0, cut);
+}
+
 // Parses argv, finds the stage that was selected, runs it. Returns the process exit code.
 inline int Main(CLI::App& app, std::vector<std::unique_ptr<StageBase>>& stages, int argc,
                 char** argv) {
@@ -87,25 +94,25 @@ inline int Main(CLI::App& app, std::vector<std::unique_ptr<StageBase>>& stages, 
   try {
     selected->Finalise(config_path);
   } catch (const OptionError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
     return kExitUsage;
   } catch (const InputError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
     return kExitBadInput;
   } catch (const Error& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
     return kExitUsage;
   }
   try {
     selected->Run();
   } catch (const OptionError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
     return kExitUsage;
   } catch (const InputError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
     return kExitBadInput;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
     return kExitFailure;
   }
   return kExitOk;
