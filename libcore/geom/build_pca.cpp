@@ -29,8 +29,7 @@ HairPca RunBuildPca(const BuildPcaOptions& options) {
   RemoveStaleTemps(options.out);
   for (const auto& entry : fs::directory_iterator(options.fits)) {
     // A killed fit-hair's temporary (subject_3.ply.tmp123_4.ply) is not one more subject.
-    if (entry.is_regular_file() && entry.path().extension() == ".ply" &&
-        !IsTempName(entry.path()))
+    if (entry.is_regular_file() && entry.path().extension() == ".ply" && !IsTempName(entry.path()))
       paths.push_back(entry.path());
   }
   std::sort(paths.begin(), paths.end());

@@ -384,8 +384,10 @@ FitHairResult RunFitHair(const FitHairOptions& options) {
   result.fitted = tmpl;
   result.fitted.vertices = VerticesMatrix(solver.Solve(jacobians, translation)[0]);
   if (!result.fitted.vertices.allFinite() || result.fitted.vertices.cwiseAbs().maxCoeff() > 1e4) {
-    throw Error("fit-hair diverged: the fitted mesh has non-finite or huge vertices (lower "
-                "--lr-jacobian); " + options.out + " was not written");
+    throw Error(
+        "fit-hair diverged: the fitted mesh has non-finite or huge vertices (lower "
+        "--lr-jacobian); " +
+        options.out + " was not written");
   }
   for (size_t v = 0; v < capture.cameras.size(); ++v) {
     result.iou_after.push_back(HairIou(result.fitted, head, capture.cameras[v], capture.segs[v]));

@@ -211,8 +211,9 @@ HairPca ReadHairPca(const std::string& dir) {
     const fs::path path = root / name;
     const std::string want = digests.is_object() ? digests.value(name, std::string()) : "";
     if (!want.empty() && FileDigest(path) != want) {
-      throw InputError(path.string(), "does not match pca.json (written by another or an "
-                                      "interrupted build-pca run); rerun build-pca");
+      throw InputError(path.string(),
+                       "does not match pca.json (written by another or an "
+                       "interrupted build-pca run); rerun build-pca");
     }
     return path;
   };

@@ -155,6 +155,63 @@ void ValidateGeneratorConfig(const GeneratorConfig& c, const std::string& path) 
     throw InputError(path, "corrupt snapshot: texture_res " + std::to_string(c.texture_res));
 }
 
+namespace {
+std::string StateKey(const torch::Tensor& param) {
+  return c10::guts::to_string(param.unsafeGetTensorImpl());  // how torch::optim::Adam keys it
+}
+}  // namespace
+
+void WriteAdamState(torch::serialize::OutputArchive& archive, torch::optim::Adam& optimizer) {
+  int64_t index = 0;
+  for (auto& group : optimizer.param_groups()) {
+    for (auto& param : group.params()) {
+      const std::string prefix = "p" + std::to_string(index++) + "_";
+      const auto it = optimizer.state().find(StateKey(param));
+      if (it == optimizer.state().end()) continue;
+      auto& state = static_cast<torch::optim::AdamParamState&>(*it->second);
+      archive.write(prefix + "step", c10::IValue(state.step()));
+      archive.write(prefix + "exp_avg", state.exp_avg(), /*is_buffer=*/true);
+      archive.write(prefix + "exp_avg_sq", state.exp_avg_sq(), /*is_buffer=*/true);
+      if (state.max_exp_avg_sq().defined())
+        archive.write(prefix + "max_exp_avg_sq", state.max_exp_avg_sq(), /*is_buffer=*/true);
+    }
+  }
+  archive.write("num_params", c10::IValue(index));
+}
+
+bool ReadAdamState(torch::serialize::InputArchive& archive, torch::optim::Adam& optimizer,
+                   const std::string& path) {
+  c10::IValue count;
+  if (!archive.try_read("num_params", count)) return false;
+  int64_t index = 0;
+  for (auto& group : optimizer.param_groups()) {
+    for (auto& param : group.params()) {
+      const std::string prefix = "p" + std::to_string(index++) + "_";
+      c10::IValue step;
+      if (!archive.try_read(prefix + "step", step)) continue;  // never stepped
+      torch::Tensor avg, avg_sq, max_sq;
+      if (!step.isInt() || !archive.try_read(prefix + "exp_avg", avg, true) ||
+          !archive.try_read(prefix + "exp_avg_sq", avg_sq, true) ||
+          !avg.sizes().equals(param.sizes()) || !avg_sq.sizes().equals(param.sizes())) {
+        throw InputError(path, "corrupt snapshot: optimiser state of parameter " +
+                                   std::to_string(index - 1) + " does not match the model");
+      }
+      auto state = std::make_unique<torch::optim::AdamParamState>();
+      state->step(step.toInt());
+      state->exp_avg(avg);
+      state->exp_avg_sq(avg_sq);
+      if (archive.try_read(prefix + "max_exp_avg_sq", max_sq, true)) state->max_exp_avg_sq(max_sq);
+      optimizer.state()[StateKey(param)] = std::move(state);
+    }
+  }
+  if (!count.isInt() || count.toInt() != index) {
+    throw InputError(path, "corrupt snapshot: optimiser state for " +
+                               std::to_string(count.isInt() ? count.toInt() : -1) +
+                               " parameters, the model has " + std::to_string(index));
+  }
+  return true;
+}
+
 bool AllFinite(torch::nn::Module& module) {
   torch::NoGradGuard no_grad;
   for (const auto& p : module.parameters())

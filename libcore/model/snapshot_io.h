@@ -26,6 +26,14 @@ void ValidateGeneratorConfig(const GeneratorConfig& config, const std::string& p
 // floating parameter and buffer finite. InputError naming `path` otherwise.
 void ValidateLoadedGenerator(GeneratorImpl& generator, const std::string& path);
 
+// Adam's per-parameter state by parameter position. LibTorch's own format keys it by the tensors'
+// memory addresses, so identical runs wrote different bytes; this one is reproducible.
+void WriteAdamState(torch::serialize::OutputArchive& archive, torch::optim::Adam& optimizer);
+// Loads what WriteAdamState wrote; returns false when the archive holds none (an older snapshot
+// in LibTorch's format, which the caller loads with optimizer.load()).
+bool ReadAdamState(torch::serialize::InputArchive& archive, torch::optim::Adam& optimizer,
+                   const std::string& path);
+
 // True when every floating parameter and buffer of `module` is finite.
 bool AllFinite(torch::nn::Module& module);
 

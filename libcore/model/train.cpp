@@ -441,8 +441,8 @@ void SaveSnapshot(const fs::path& path, Generator& g, Generator& g_ema, Discrimi
   g->save(ga);
   g_ema->save(ea);
   d->save(da);
-  g_opt.save(goa);
-  d_opt.save(doa);
+  WriteAdamState(goa, g_opt);
+  WriteAdamState(doa, d_opt);
   archive.write("G", ga);
   archive.write("G_ema", ea);
   archive.write("D", da);
@@ -528,8 +528,8 @@ void ResumeFrom(const std::string& latest, Generator& g, Generator& g_ema, Discr
     g->load(ga);
     g_ema->load(ea);
     d->load(da);
-    g_opt.load(goa);
-    d_opt.load(doa);
+    if (!ReadAdamState(goa, g_opt, latest)) g_opt.load(goa);  // older LibTorch-format state
+    if (!ReadAdamState(doa, d_opt, latest)) d_opt.load(doa);
     st->step = ReadInt(archive, "step");
     st->nimg = ReadInt(archive, "nimg");
     st->tick = static_cast<int>(ReadInt(archive, "tick"));

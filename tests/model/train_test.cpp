@@ -1,4 +1,5 @@
 // Training: a tiny run overfits one subject, resume equals an unbroken run, bad inputs refused.
+// (Resume edge cases, divergence and snapshot corruption: hardening_test.cpp.)
 #include "model/train.h"
 
 #include <gtest/gtest.h>
@@ -133,13 +134,14 @@ TEST_F(TrainTest, BadInputsAreRefused) {
     TrainOptions m = o;
     m.data = d.string();
     m.out = (dir_->path() / "bad_corrupt").string();
-    EXPECT_THROW(RunTrain(m), InputError);
-  }
-  {
-    TrainOptions m = o;
-    m.resume = true;
-    m.out = (dir_->path() / "nothing_to_resume").string();
-    EXPECT_THROW(RunTrain(m), InputError);
+    // Found by the up-front header check, before the run folder exists.
+    try {
+      RunTrain(m);
+      ADD_FAILURE() << "a data set of corrupt images was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(e.path().find((d / "images").string()), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(m.out));
   }
 }
 
