@@ -41,6 +41,16 @@ find_package(GTest REQUIRED)
 find_package(benchmark QUIET)
 
 enable_testing()
+# libFuzzer targets of the parsers (clang only, a build folder of their own): see fuzz/.
+option(GH_FUZZ "Build only the libFuzzer targets of the parsers (needs clang)" OFF)
+if(GH_FUZZ)
+  add_subdirectory(fuzz)
+  return()
+endif()
+# Without GH_FUZZ the suite lists the fuzz smoke test as skipped, saying how to build it.
+add_test(NAME fuzz_parsers_skipped
+         COMMAND sh -c "echo 'fuzz targets not built: configure a clang build with -DGH_FUZZ=ON (fuzz/CMakeLists.txt)'; exit 77")
+set_tests_properties(fuzz_parsers_skipped PROPERTIES SKIP_RETURN_CODE 77)
 add_subdirectory(libcore)
 add_subdirectory(tools)
 add_subdirectory(tests)
