@@ -201,6 +201,8 @@ void AppendMetric(const fs::path& run_dir, const std::string& name, const Json& 
   std::ofstream out(path, std::ios::app);
   if (!out) throw Error("cannot append to " + path.string());
   out << line.dump() << "\n";
+  out.close();
+  if (!out) throw Error("cannot append to " + path.string() + " (disk full?)");
   LogInfo("%s", line.dump().c_str());
 }
 

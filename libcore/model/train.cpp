@@ -983,6 +983,8 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
           m["kimg"] = st.nimg / 1000.0;
           m["step"] = st.step;
           metrics_file << m.dump() << std::endl;
+          if (!metrics_file)
+            throw Error("cannot write " + (out / "metric-fidelity.jsonl").string());
           summary.final_metrics = m;
           log("fidelity " + m.dump());
         }
