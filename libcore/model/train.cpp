@@ -62,7 +62,8 @@ void from_json(const Json& nlohmann_json_j, TrainOptions& nlohmann_json_t) {
 }
 
 void TrainOptions::Check() const {
-  for (const auto& [key, value] : Json(*this).items()) {  // no option may be inf or nan
+  const Json all = *this;
+  for (const auto& [key, value] : all.items()) {  // no option may be inf or nan
     GH_CHECK_OPTION(!value.is_number_float() || std::isfinite(value.get<double>()), key,
                     "must be a finite number");
   }

@@ -169,8 +169,15 @@ GaussianCloud ReadGaussianPly(const std::string& path) {
   for (const std::string& name : PropertyNames(cloud.num_rest)) {
     cols.push_back(name[0] == 'n' && name.size() == 2 ? -1 : require(name));
   }
-  const size_t data_start = static_cast<size_t>(in.tellg());
+  const std::streamoff header_end = in.tellg();
+  const size_t data_start = header_end < 0 ? bytes.size() : static_cast<size_t>(header_end);
   const size_t row_bytes = size_t(num_columns) * sizeof(float);
+  // Compared by division: count x row_bytes of a corrupt header could overflow.
+  if (row_bytes == 0 || size_t(count) > (bytes.size() - data_start) / row_bytes) {
+    throw InputError(path, "truncated: " + std::to_string(count) + " Gaussians of " +
+                               std::to_string(row_bytes) + " bytes need more than the file's " +
+                               std::to_string(bytes.size() - data_start) + " bytes of data");
+  }
   const size_t expected = data_start + size_t(count) * row_bytes;
   if (bytes.size() < expected) {
     throw InputError(path, "truncated: " + std::to_string(count) + " Gaussians need " +

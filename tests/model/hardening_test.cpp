@@ -2,6 +2,7 @@
 // stale temporaries, corrupt snapshots refused with one line, a full disk, and divergence.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <functional>
 #include <limits>

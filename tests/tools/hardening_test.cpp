@@ -223,11 +223,11 @@ TEST(HardeningTool, ImportRefusesNamesOutsideTheImagesFolderAndDuplicates) {
     for (const auto& name : names)
       labels.push_back({name, std::vector<float>(label.begin(), label.end())});
     WriteJsonAtomic(dir / "dataset.json", Json{{"labels", labels}});
-    EXPECT_EQ(
-        Tool("make-dataset import --images " + (dir / "imgs").string() + " --labels " +
-                 (dir / "dataset.json").string() + " --seeds 0-1 --out " + (dir / "out").string(),
-             &out),
-        3)
+    EXPECT_EQ(Tool("make-dataset import --images " + (dir / "imgs").string() + " --labels " +
+                       (dir / "dataset.json").string() + " --segs " + (dir / "imgs").string() +
+                       " --seeds 0-1 --out " + (dir / "out").string(),
+                   &out),
+              3)
         << out;
     EXPECT_TRUE(Has(out, "dataset.json") && Has(out, reason)) << out;
     EXPECT_FALSE(fs::exists(dir / "out"));
