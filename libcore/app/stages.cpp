@@ -494,7 +494,7 @@ void RunRender(const RenderOptions& o) {
   HeadRenderer renderer(o.network, o.device, o.threads);
   LogInfo("snapshot %s", renderer.snapshot().c_str());
   const fs::path out_dir(o.out);
-  fs::create_directories(out_dir);
+  RequireWritableDir(out_dir, "out");
   WriteRunRecord(out_dir, "render", Json(o));
   std::vector<Camera> cams;
   for (double yaw : yaws) cams.push_back(OrbitCamera(yaw, o.pitch));
@@ -596,7 +596,7 @@ void RunSwap(const SwapOptions& o) {
   std::vector<Camera> cams;
   for (double yaw : yaws) cams.push_back(OrbitCamera(yaw, o.pitch));
   const fs::path out_dir(o.out);
-  fs::create_directories(out_dir);
+  RequireWritableDir(out_dir, "out");
   WriteRunRecord(out_dir, "swap", Json(o));
   const auto pairs = o.pairs.empty()
                          ? std::vector<std::pair<uint32_t, uint32_t>>{{o.face_seed, o.hair_seed}}

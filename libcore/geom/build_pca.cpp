@@ -25,6 +25,7 @@ HairPca RunBuildPca(const BuildPcaOptions& options) {
   LogHeading("build-pca");
   Timer timer;
   RequireDir(options.fits, "folder of fitted meshes");
+  RequireWritableDir(options.out, "out");
   std::vector<fs::path> paths;
   RemoveStaleTemps(options.out);
   for (const auto& entry : fs::directory_iterator(options.fits)) {

@@ -701,6 +701,7 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
   const Dataset dataset = ReadDataset(o.data);
   if (dataset.entries.empty()) throw InputError(o.data, "dataset has no images");
   CheckDatasetFiles(dataset);
+  if (main_rank) RequireWritableDir(out, "out");
   if (!dataset.has_masks || !dataset.has_segs) {
     throw InputError(o.data, "dataset lacks masks/ or segs/: training needs both (L_mask, L_seg)");
   }
