@@ -51,11 +51,12 @@ TEST(HardeningTool, FitHairRefusesUnusableCamerasAtOnce) {
   // One [R|t] value of 2^64 used to spin in the rasteriser; all-zero K, distortion, duplicates.
   const std::vector<std::pair<std::string, std::function<void(std::vector<KrtCamera>*)>>> cases = {
       {"world units from the head",
-       [](auto* c) { (*c)[1].cam_from_world(2, 3) = 18446744073709551616.0; }},
-      {"focal lengths", [](auto* c) { (*c)[0].k_pixels.setZero(); }},
-      {"distortion", [](auto* c) { (*c)[2].distortion[1] = -0.1; }},
-      {"appears twice", [](auto* c) { (*c)[3].name = (*c)[0].name; }},
-      {"not a rotation", [](auto* c) { (*c)[0].cam_from_world.block<3, 3>(0, 0) *= 1.5; }},
+       [](std::vector<KrtCamera>* c) { (*c)[1].cam_from_world(2, 3) = 18446744073709551616.0; }},
+      {"focal lengths", [](std::vector<KrtCamera>* c) { (*c)[0].k_pixels.setZero(); }},
+      {"distortion", [](std::vector<KrtCamera>* c) { (*c)[2].distortion[1] = -0.1; }},
+      {"appears twice", [](std::vector<KrtCamera>* c) { (*c)[3].name = (*c)[0].name; }},
+      {"not a rotation",
+       [](std::vector<KrtCamera>* c) { (*c)[0].cam_from_world.block<3, 3>(0, 0) *= 1.5; }},
   };
   for (const auto& [reason, change] : cases) {
     std::vector<KrtCamera> cams = good;
