@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cctype>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -128,6 +129,18 @@ TEST_F(TrainHardening, IdenticalRunsWriteIdenticalSnapshotFiles) {
   fs::remove_all(dir_->path() / "same");
   const TrainSummary b = RunTrain(Options("same"));
   EXPECT_TRUE(first == ReadBytes(b.last_snapshot));
+  // Both runs of one process may get the same heap addresses, so also check that no memory
+  // address (LibTorch keys its optimiser state by them, "0x55d1c3a4b2c0") and no temporary
+  // file name is stored.
+  for (size_t at = first.find("0x"); at != std::string::npos; at = first.find("0x", at + 2)) {
+    size_t hex = 0;
+    while (at + 2 + hex < first.size() &&
+           std::isxdigit(static_cast<unsigned char>(first[at + 2 + hex])))
+      ++hex;
+    EXPECT_LT(hex, 8u) << "an address at byte " << at;
+  }
+  EXPECT_NE(first.find("archive/data.pkl"), std::string::npos);
+  EXPECT_EQ(first.find(".tmp"), std::string::npos);
 }
 
 // A full disk at the snapshot: an Error saying so with the final path, no temporary left.
