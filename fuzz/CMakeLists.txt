@@ -31,9 +31,14 @@ foreach(target npy krt obj ply_mesh ply_gaussians png exr config manifest datase
   target_compile_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
   target_link_libraries(fuzz_${target} PRIVATE gh_fuzz_parsers)
-  # A fixed number of runs from the seed corpus (copied, so the smoke test adds nothing to it).
+  # A fixed number of runs from the seed corpus (copied, so the smoke test adds nothing to it);
+  # OpenEXR under ASan takes ~0.1 s a run, so it gets a fifth of them.
+  set(runs ${GH_FUZZ_RUNS})
+  if(target STREQUAL "exr")
+    math(EXPR runs "${GH_FUZZ_RUNS} / 5")
+  endif()
   add_test(NAME fuzz_${target}
-           COMMAND sh -c "rm -rf work && mkdir work && cp ${CMAKE_CURRENT_BINARY_DIR}/corpus/${target}/* work/ && $<TARGET_FILE:fuzz_${target}> -runs=${GH_FUZZ_RUNS} -timeout=20 -rss_limit_mb=4096 -max_len=4096 work"
+           COMMAND sh -c "rm -rf work && mkdir work && cp ${CMAKE_CURRENT_BINARY_DIR}/corpus/${target}/* work/ && $<TARGET_FILE:fuzz_${target}> -runs=${runs} -timeout=20 -rss_limit_mb=4096 -max_len=4096 work"
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/run_${target})
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/run_${target})
   set_tests_properties(fuzz_${target} PROPERTIES FIXTURES_REQUIRED fuzz_corpus TIMEOUT 600
