@@ -23,7 +23,8 @@ int main(int argc, char** argv) {
   gh::WriteNpy((dir("npy") / "b.npy").string(), gh::MakeNpy(std::vector<int32_t>{7}, {1}));
   std::vector<gh::KrtCamera> cams;
   for (int i = 0; i < 2; ++i)
-    cams.push_back(gh::KrtFromCamera(gh::OrbitCamera(40.0 * i, 5.0), 64, 64, "c" + std::to_string(i)));
+    cams.push_back(
+        gh::KrtFromCamera(gh::OrbitCamera(40.0 * i, 5.0), 64, 64, "c" + std::to_string(i)));
   gh::WriteKrt((dir("krt") / "cameras.krt").string(), cams);
   gh::TriMesh mesh;
   mesh.vertices.resize(4, 3);
