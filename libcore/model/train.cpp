@@ -21,6 +21,7 @@
 #include "model/data.h"
 #include "model/distributed.h"
 #include "model/losses.h"
+#include "model/run_files.h"
 #include "model/snapshot_io.h"
 #include "teacher/dataset.h"
 #include "teacher/teacher.h"
@@ -481,35 +482,6 @@ int64_t ReadInt(torch::serialize::InputArchive& archive, const char* key) {
   c10::IValue v;
   if (!archive.try_read(key, v) || !v.isInt()) throw Error(std::string("no integer '") + key + "'");
   return v.toInt();
-}
-
-// Keeps the lines of a run's .jsonl log up to `kimg` (none when kimg < 0): a resumed run repeats
-// no tick, and a fresh run does not append to an old run's lines.
-void TruncateJsonl(const fs::path& path, double kimg) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) return;
-  std::string kept;
-  if (kimg >= 0) {
-    std::istringstream in(ReadText(path));
-    for (std::string line; std::getline(in, line);) {
-      const Json j = Json::parse(line, nullptr, false);
-      if (j.is_object() && j.contains("kimg") && j["kimg"].is_number() &&
-          j["kimg"].get<double>() <= kimg + 1e-9) {
-        kept += line + "\n";
-      }
-    }
-  }
-  WriteTextAtomic(path, kept);
-}
-
-// A header check of every file of the data set, so that a corrupt image fails the run now and
-// names the file, not when it is first sampled hours in.
-void CheckDatasetFiles(const Dataset& dataset) {
-  for (const DatasetEntry& e : dataset.entries) {
-    CheckImageHeader(dataset.ImagePath(e));
-    if (dataset.has_masks) CheckImageHeader(dataset.MaskPath(e));
-    if (dataset.has_segs) CheckImageHeader(dataset.SegPath(e));
-  }
 }
 
 void ResumeFrom(const std::string& latest, Generator& g, Generator& g_ema, Discriminator& d,
