@@ -93,8 +93,8 @@ struct ViewSplitStats {
            size_t first) {
     const int dim = all.Dim();
     if (static_cast<int64_t>(features.size()) != static_cast<int64_t>(count) * dim) {
-      throw Error("feature network returned " + std::to_string(features.size()) +
-                  " values for " + std::to_string(count) + " images of " + std::to_string(dim));
+      throw Error("feature network returned " + std::to_string(features.size()) + " values for " +
+                  std::to_string(count) + " images of " + std::to_string(dim));
     }
     for (int i = 0; i < count; ++i) {
       const float* f = features.data() + static_cast<size_t>(i) * dim;
@@ -169,55 +169,50 @@ std::vector<Image> GenerateFakes(HeadRenderer& renderer, const std::vector<Camer
   return renderer.RenderRgb(out, cams, resolution);
 }
 
-ViewSplitStats RealStats(FeatureExtractor& fx, const RealPlan& plan,
-                         const std::vector<char>& is_back, int res, const std::string& label) {
-  const int n = static_cast<int>(plan.cameras.size());
-  const int batches = (n + kRealBatch - 1) / kRealBatch;
+// Statistics of `count` images made in batches of `batch` by make_batch(first, size) on the
+// pipeline's worker thread; their features are extracted and added here.
+ViewSplitStats StreamStats(FeatureExtractor& fx, int count, int batch,
+                           const std::function<std::vector<Image>(int, int)>& make_batch,
+                           const std::vector<char>& is_back, const std::string& label) {
   ViewSplitStats stats(fx.Dim());
-  Progress progress(label, n);
+  Progress progress(label, count);
   Pipelined<std::vector<Image>>(
-      batches, kQueueDepth,
-      [&](int k) {
-        std::vector<Image> images;
-        for (int i = k * kRealBatch; i < std::min(n, (k + 1) * kRealBatch); ++i)
-          images.push_back(RealImage(plan, i, res));
-        return images;
-      },
+      (count + batch - 1) / batch, kQueueDepth,
+      [&](int k) { return make_batch(k * batch, std::min(batch, count - k * batch)); },
       [&](int k, std::vector<Image>& images) {
-        const int count = static_cast<int>(images.size());
-        stats.Add(fx.Extract(images), count, is_back, static_cast<size_t>(k) * kRealBatch);
-        progress.Step(count);
+        const int n = static_cast<int>(images.size());
+        stats.Add(fx.Extract(images), n, is_back, static_cast<size_t>(k) * batch);
+        progress.Step(n);
       });
   progress.Finish();
   return stats;
+}
+
+ViewSplitStats RealStats(FeatureExtractor& fx, const RealPlan& plan,
+                         const std::vector<char>& is_back, int res, const std::string& label) {
+  return StreamStats(
+      fx, static_cast<int>(plan.cameras.size()), kRealBatch,
+      [&](int first, int size) {
+        std::vector<Image> images;
+        for (int i = first; i < first + size; ++i) images.push_back(RealImage(plan, i, res));
+        return images;
+      },
+      is_back, label);
 }
 
 ViewSplitStats FakeStats(FeatureExtractor& fx, HeadRenderer& renderer,
                          const std::vector<Camera>& cameras, const std::vector<char>& is_back,
                          int res, bool swap, const std::string& label) {
-  const int n = static_cast<int>(cameras.size());
-  const int batches = (n + kFakeBatch - 1) / kFakeBatch;
-  ViewSplitStats stats(fx.Dim());
-  Progress progress(label, n);
-  Pipelined<std::vector<Image>>(
-      batches, kQueueDepth,
-      [&](int k) {
-        const int start = k * kFakeBatch;
-        return GenerateFakes(renderer, cameras, start, std::min(kFakeBatch, n - start), res, swap);
-      },
-      [&](int k, std::vector<Image>& images) {
-        const int count = static_cast<int>(images.size());
-        stats.Add(fx.Extract(images), count, is_back, static_cast<size_t>(k) * kFakeBatch);
-        progress.Step(count);
-      });
-  progress.Finish();
-  return stats;
+  return StreamStats(
+      fx, static_cast<int>(cameras.size()), kFakeBatch,
+      [&](int first, int size) { return GenerateFakes(renderer, cameras, first, size, res, swap); },
+      is_back, label);
 }
 
 }  // namespace
 
-nlohmann::json ComputeDistributionMetrics(const RenderOptions& o, HeadRenderer& renderer,
-                                          bool fid, bool fid_swap) {
+nlohmann::json ComputeDistributionMetrics(const RenderOptions& o, HeadRenderer& renderer, bool fid,
+                                          bool fid_swap) {
   std::unique_ptr<FeatureExtractor> fx = o.feature_net.empty()
                                              ? MakeBuiltinExtractor()
                                              : MakeTorchScriptExtractor(o.feature_net, o.device);
@@ -237,10 +232,9 @@ nlohmann::json ComputeDistributionMetrics(const RenderOptions& o, HeadRenderer& 
     num_back += is_back.back();
   }
   const size_t num_front = is_back.size() - num_back;
-  const ViewSplitStats real =
-      RealStats(*fx, plan, is_back, o.metric_res,
-                plan.image_paths.empty() ? "reals from the procedural teacher"
-                                         : "reals from " + o.data);
+  const ViewSplitStats real = RealStats(
+      *fx, plan, is_back, o.metric_res,
+      plan.image_paths.empty() ? "reals from the procedural teacher" : "reals from " + o.data);
   nlohmann::json results = nlohmann::json::object();
   const std::string m = fx->MetricName();
   if (fid) {

@@ -161,8 +161,8 @@ void RunMetrics(const RenderOptions& o, HeadRenderer& renderer) {
       for (const Camera& cam : cams) {
         // Conditioned on the true camera, as the reconstruction losses are in training.
         torch::NoGradGuard no_grad;
-        auto [w_hair, w_face] =
-            renderer.generator()->Map(model::LatentsFromSeeds({seed}), CameraLabelsTensor({cam}), 1.0);
+        auto [w_hair, w_face] = renderer.generator()->Map(model::LatentsFromSeeds({seed}),
+                                                          CameraLabelsTensor({cam}), 1.0);
         auto out = renderer.Synthesize(w_hair, w_face, 1.0);
         const HeadView v = renderer.RenderViews(out, 0, {cam}, o.metric_res, false)[0];
         const torch::Tensor mesh_labels =

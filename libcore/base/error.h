@@ -12,7 +12,7 @@ enum ExitCode : int {
   kExitFailure = 1,   // an internal failure (a bug or an I/O error while writing)
   kExitUsage = 2,     // bad command line or option value, or a stage not available
   kExitBadInput = 3,  // input files missing, corrupt, or inconsistent
-  kExitStopped = 75,  // stopped by a signal after saving its state; rerun with --resume (EX_TEMPFAIL)
+  kExitStopped = 75,  // stopped by a signal after saving its state; --resume goes on (EX_TEMPFAIL)
 };
 
 class Error : public std::runtime_error {

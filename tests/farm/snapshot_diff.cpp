@@ -1,5 +1,6 @@
 // snapshot_diff A.pt B.pt: compares every tensor of two training snapshots (generator, EMA
-// generator, discriminator, optimiser states, counters) bit for bit. Exit 0 when all are equal,
+// generator, discriminator, optimiser states) and the counters bit for bit; text entries (the
+// options, which hold the run folder) are not compared. Exit 0 when all are equal,
 // 1 when any differs (each difference is listed), 3 when a file cannot be read. The farm test uses
 // it: a requeued training must end with the same parameters as an unbroken one.
 #include <torch/torch.h>
@@ -50,6 +51,8 @@ int Compare(torch::serialize::InputArchive& a, torch::serialize::InputArchive& b
     }
     c10::IValue va, vb;
     if (a.try_read(key, va)) {
+      // Text entries (the options as JSON) name the run's own folder and --resume: not state.
+      if (va.isString()) continue;
       if (!b.try_read(key, vb) || !(va == vb)) {
         std::printf("differs: %s\n", name.c_str());
         ++differences;

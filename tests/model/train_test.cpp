@@ -3,7 +3,6 @@
 #include "model/train.h"
 
 #include <gtest/gtest.h>
-
 #include <signal.h>
 #include <unistd.h>
 
