@@ -41,10 +41,13 @@ void WriteRunRecord(const fs::path& dir, const std::string& tool, const Json& op
   record["command_line"] = CommandLine();
   record["options"] = options;
   record["started_utc"] = NowUtcIso8601();
-  char host[256] = {0};
-  gethostname(host, sizeof(host) - 1);
-  record["host"] = host;
+  record["host"] = HostName();
   WriteJsonAtomic(dir / (tool + ".run.json"), record);
+}
+
+std::string HostName() {
+  char name[256] = {};
+  return gethostname(name, sizeof(name) - 1) == 0 ? std::string(name) : std::string("?");
 }
 
 }  // namespace gh

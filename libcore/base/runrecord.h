@@ -16,6 +16,8 @@ const std::vector<std::string>& CommandLine();
 void WriteRunRecord(const fs::path& dir, const std::string& tool, const Json& options);
 
 std::string NowUtcIso8601();
+// This machine's host name ("?" when it cannot be read).
+std::string HostName();
 const char* Version();
 
 }  // namespace gh

@@ -1,7 +1,6 @@
 #include "model/train.h"
 
 #include <omp.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -629,11 +628,6 @@ bool AnyProcessStopping(DataParallel& dp) {
   std::vector<torch::Tensor> flag = {torch::full({1}, StopSignal() != 0 ? 1.0 : 0.0)};
   dp.AverageTensors(flag);
   return flag[0].item<double>() > 0.0;
-}
-
-std::string HostName() {
-  char name[256] = {};
-  return gethostname(name, sizeof(name) - 1) == 0 ? std::string(name) : std::string("?");
 }
 
 }  // namespace

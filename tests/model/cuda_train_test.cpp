@@ -13,14 +13,6 @@
 namespace gh::model {
 namespace {
 
-std::vector<Json> ReadStats(const fs::path& path) {
-  std::ifstream in(path);
-  std::vector<Json> lines;
-  std::string line;
-  while (std::getline(in, line)) lines.push_back(Json::parse(line));
-  return lines;
-}
-
 TrainOptions ShortRun(const fs::path& inputs, const fs::path& out, const std::string& device) {
   TrainOptions o = test::TinyTrainOptions(inputs, out.string());
   o.device = device;
@@ -40,8 +32,8 @@ TEST(CudaTrain, LossCurveFollowsTheCpuRun) {
   test::WriteTestInputs(dir.path() / "in", 1, 2, 32);
   RunTrain(ShortRun(dir.path() / "in", dir / "cpu", "cpu"));
   RunTrain(ShortRun(dir.path() / "in", dir / "gpu", "cuda"));
-  const auto cpu = ReadStats(dir / "cpu" / "stats.jsonl");
-  const auto gpu = ReadStats(dir / "gpu" / "stats.jsonl");
+  const auto cpu = test::ReadStats(dir / "cpu" / "stats.jsonl");
+  const auto gpu = test::ReadStats(dir / "gpu" / "stats.jsonl");
   ASSERT_EQ(cpu.size(), gpu.size());
   ASSERT_GE(cpu.size(), 3u);
   // Same seed, same data order and latents (drawn on the CPU); what differs is float rounding

@@ -3,6 +3,7 @@
 // PCA from deformed copies of the hair template, and a tiny teacher dataset.
 #include <Eigen/Core>
 #include <cmath>
+#include <fstream>
 #include <random>
 #include <string>
 #include <vector>
@@ -18,6 +19,15 @@ namespace gh::test {
 
 // A (part of an) ellipsoid: longitude x latitude grid, latitude from the top down to vmax * pi,
 // UVs in [0.02, 0.98]^2.
+// The lines of a run's stats.jsonl, parsed.
+inline std::vector<Json> ReadStats(const fs::path& path) {
+  std::ifstream in(path);
+  std::vector<Json> lines;
+  std::string line;
+  while (std::getline(in, line)) lines.push_back(Json::parse(line));
+  return lines;
+}
+
 inline TriMesh Ellipsoid(const Eigen::Vector3d& centre, const Eigen::Vector3d& radii, int nu,
                          int nv, double vmax) {
   TriMesh m;

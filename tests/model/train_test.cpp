@@ -18,14 +18,6 @@
 namespace gh::model {
 namespace {
 
-std::vector<Json> ReadStats(const fs::path& path) {
-  std::ifstream in(path);
-  std::vector<Json> lines;
-  std::string line;
-  while (std::getline(in, line)) lines.push_back(Json::parse(line));
-  return lines;
-}
-
 // One set of inputs for the whole suite (the teacher renders are the slow part).
 class TrainTest : public ::testing::Test {
  protected:
@@ -49,7 +41,7 @@ TEST_F(TrainTest, TinyRunOverfitsOneSubject) {
   o.snapshot_ticks = 1000;
   o.face_drop_prob = 0.0;
   const TrainSummary s = RunTrain(o);
-  const auto stats = ReadStats(fs::path(o.out) / "stats.jsonl");
+  const auto stats = test::ReadStats(fs::path(o.out) / "stats.jsonl");
   ASSERT_GE(stats.size(), 5u);
   const double first = stats.front()["G/rgb"], last = stats.back()["G/rgb"];
   EXPECT_LT(last, first / 3.0) << "RGB L1 from " << first << " to " << last;

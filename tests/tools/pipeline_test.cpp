@@ -1,7 +1,7 @@
 // End to end: Makefile.pipeline with the `tiny` profile on the built tools (SKIP_BUILD=1), every
 // stage's outputs and figures checked, then the rerun behaviour (`make -n` does nothing after a
-// finished run; touching an input redoes only what depends on it). The Slurm scripts are tested on a
-// real cluster in tests/farm.
+// finished run; touching an input redoes only what depends on it). The Slurm scripts are tested on
+// a real cluster in tests/farm.
 #include <gtest/gtest.h>
 
 #include <cmath>
