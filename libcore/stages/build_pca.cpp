@@ -1,4 +1,4 @@
-#include "geom/build_pca.h"
+#include "stages/build_pca.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,10 +6,10 @@
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/log.h"
-#include "base/runrecord.h"
-#include "geom/plot.h"
+#include "geom/pca_figures.h"
+#include "io/runrecord.h"
 
-namespace gh {
+namespace gh::stages {
 
 void BuildPcaOptions::Check() const {
   GH_CHECK_OPTION(!fits.empty(), "fits", "is required (folder of fitted .ply meshes)");
@@ -20,7 +20,7 @@ void BuildPcaOptions::Check() const {
   GH_CHECK_OPTION(preview_components >= 0, "preview_components", "must be >= 0");
 }
 
-HairPca RunBuildPca(const BuildPcaOptions& options) {
+HairPca BuildPca::Run(const BuildPcaOptions& options) {
   options.Check();
   LogHeading("build-pca");
   Timer timer;
@@ -69,50 +69,20 @@ HairPca RunBuildPca(const BuildPcaOptions& options) {
         n, pca.num_valid_components, pca.num_valid_components, options.components - 1);
   }
   double cumulative = 0.0;
-  std::vector<double> xs = {0.0}, ys = {0.0};
-  for (int k = 0; k < pca.num_valid_components; ++k) {
-    cumulative += pca.explained_variance_ratio[k];
-    xs.push_back(k + 1);
-    ys.push_back(cumulative);
-  }
+  for (int k = 0; k < pca.num_valid_components; ++k) cumulative += pca.explained_variance_ratio[k];
   LogInfo(
       "%d fits, %d vertices: sigma %.5f world units, %d components explain %.2f%% of the variance",
       n, pca.NumVertices(), pca.sigma, pca.num_valid_components, 100.0 * cumulative);
   WriteHairPca(options.out, pca);
 
-  // Cumulative explained variance (x: components 0..K, y: 0..1, grid at quarters).
   const fs::path out(options.out);
-  WriteImage((out / "explained_variance.png").string(),
-             LinePlot({{xs, ys, Eigen::Vector3f(0.1f, 0.3f, 0.8f)}}, 480, 320, 0.0,
-                      std::max(1, pca.num_valid_components), 0.0, 1.0, 4));
-
-  // Shape modes: one row per component, columns -2, 0, +2 sd front then side.
-  const int shown = std::min(options.preview_components, pca.num_valid_components);
-  const TriMesh mean_mesh = pca.MeshAt(Eigen::VectorXd());
-  const Eigen::Vector3d centre = mean_mesh.vertices.colwise().mean().transpose();
-  const double radius =
-      (mean_mesh.vertices.rowwise() - centre.transpose()).rowwise().norm().maxCoeff();
-  std::vector<Image> cells;
-  const int size = options.preview_size;
-  for (int k = 0; k < std::max(shown, 1); ++k) {
-    for (double yaw : {0.0, 90.0}) {
-      const Camera camera = FramingCamera(centre, 1.15 * radius, yaw);
-      for (double sd : {-2.0, 0.0, 2.0}) {
-        Eigen::VectorXd theta = Eigen::VectorXd::Zero(std::max(shown, 1));
-        if (shown > 0) theta[k] = sd * std::sqrt(pca.variances[k]);
-        const TriMesh mesh = shown > 0 ? pca.MeshAt(theta) : mean_mesh;
-        const Eigen::Vector3f colour = sd < 0   ? Eigen::Vector3f(0.55f, 0.65f, 0.95f)
-                                       : sd > 0 ? Eigen::Vector3f(0.95f, 0.6f, 0.45f)
-                                                : Eigen::Vector3f(0.8f, 0.8f, 0.8f);
-        cells.push_back(RenderShaded({&mesh}, {colour}, camera, size, size));
-      }
-    }
-  }
-  WriteImage((out / "modes.png").string(), MakeGrid(cells, 6));
-  WriteRunRecord(out, "build-pca", Json(options));
+  WriteImage((out / "explained_variance.png").string(), PcaExplainedVariancePlot(pca));
+  WriteImage((out / "modes.png").string(),
+             PcaModesPicture(pca, options.preview_components, options.preview_size));
+  io::WriteRunRecord(out, "build-pca", Json(options));
   LogInfo("wrote %s (pca.json, explained_variance.png, modes.png) in %s", options.out.c_str(),
           FormatDuration(timer.Seconds()).c_str());
   return pca;
 }
 
-}  // namespace gh
+}  // namespace gh::stages

@@ -1,0 +1,28 @@
+#pragma once
+// `make-dataset merge`: joins the shards of one teacher run into the data set a single run
+// writes (io/merge.h).
+#include <string>
+#include <vector>
+
+#include "base/options.h"
+
+namespace gh::stages {
+
+#define GH_MERGE_OPTIONS(X)                                                     \
+  X(std::vector<std::string>, inputs, {}, "", "shard folders (any order)")     \
+  X(std::string, out, "", "", "output folder (must not exist)")
+
+struct MergeOptions {
+  GH_OPTION_FIELDS(GH_MERGE_OPTIONS)
+  void Check() const;
+};
+GH_OPTION_JSON(MergeOptions)
+
+struct Merge {
+  using Options = MergeOptions;
+  static constexpr const char* kName = "merge";
+  static constexpr const char* kSummary = "join teacher shards into one dataset";
+  static void Run(const Options& options);
+};
+
+}  // namespace gh::stages

@@ -1,0 +1,30 @@
+#pragma once
+// `make-dataset templates`: the procedural face and hair template meshes with UV layouts.
+// Writes face.obj, hair.obj, manifest.json (io::kTemplatesFormat) and preview.png.
+#include <string>
+
+#include "base/options.h"
+
+namespace gh::stages {
+
+#define GH_TEMPLATES_OPTIONS(X)                                                              \
+  X(std::string, out, "out/templates", "",                                                   \
+    "output folder: face.obj, hair.obj, manifest.json, preview.png")                         \
+  X(int, texture_res, 256, "texels", "texels per side used to report UV coverage")           \
+  X(int, preview_res, 384, "px", "pixels per side of each preview view")                     \
+  X(bool, preview, true, "", "write preview.png")
+
+struct TemplatesOptions {
+  GH_OPTION_FIELDS(GH_TEMPLATES_OPTIONS)
+  void Check() const;
+};
+GH_OPTION_JSON(TemplatesOptions)
+
+struct Templates {
+  using Options = TemplatesOptions;
+  static constexpr const char* kName = "templates";
+  static constexpr const char* kSummary = "procedural face and hair template meshes";
+  static void Run(const Options& options);
+};
+
+}  // namespace gh::stages
