@@ -89,7 +89,7 @@ if(GH_CUDA AND GH_NCCL)
       COMPILE_DEFINITIONS USE_C10D_NCCL
       INCLUDE_DIRECTORIES "${GH_NCCL_INCLUDE_DIR};${CUDAToolkit_INCLUDE_DIRS}")
 endif()
-gh_module(eval TORCH DEPS core_base)
+gh_module(eval TORCH DEPS core_base core_model core_teacher)
 gh_module(app TORCH DEPS core_model core_eval core_teacher core_splat)
 # Where this build puts the viewer page (one of the places `--viewer` looks). No torch in that
 # file: it skips the shared precompiled header, whose flags must not differ.

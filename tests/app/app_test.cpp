@@ -5,7 +5,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "app/head_renderer.h"
+#include "model/head_renderer.h"
 #include "app/stages.h"
 #include "base/error.h"
 #include "base/fileio.h"

@@ -5,7 +5,7 @@
 
 #include <filesystem>
 
-#include "app/head_renderer.h"
+#include "model/head_renderer.h"
 #include "app/stages.h"
 #include "base/camera.h"
 #include "cuda_skip.h"

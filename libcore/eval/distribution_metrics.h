@@ -10,14 +10,14 @@
 // list of the reals' cameras (the fakes are drawn from them, as EG3D does), 200 bytes per sample.
 #include <nlohmann/json.hpp>
 
-#include "app/head_renderer.h"
-#include "app/stages.h"
+#include "eval/run_metrics.h"
+#include "model/head_renderer.h"
 
 namespace gh {
 
 // Results keyed "<metric>_all", "_front", "_back", "_swap" (metric = "fid" with a feature network,
 // "fd_builtin" without), plus counts, the time and the peak memory, as one metric-file line.
-nlohmann::json ComputeDistributionMetrics(const RenderOptions& options, HeadRenderer& renderer,
+nlohmann::json ComputeDistributionMetrics(const MetricsOptions& options, HeadRenderer& renderer,
                                           bool fid, bool fid_swap);
 
 }  // namespace gh

@@ -1,4 +1,4 @@
-#include "app/distribution_metrics.h"
+#include "eval/distribution_metrics.h"
 
 #include <condition_variable>
 #include <deque>
@@ -112,7 +112,7 @@ struct RealPlan {
   std::vector<std::string> image_paths;  // empty: render the procedural teacher
 };
 
-RealPlan PlanReals(const RenderOptions& o) {
+RealPlan PlanReals(const MetricsOptions& o) {
   RealPlan plan;
   if (!o.data.empty()) {
     const Dataset data = ReadDataset(o.data);
@@ -211,7 +211,7 @@ ViewSplitStats FakeStats(FeatureExtractor& fx, HeadRenderer& renderer,
 
 }  // namespace
 
-nlohmann::json ComputeDistributionMetrics(const RenderOptions& o, HeadRenderer& renderer, bool fid,
+nlohmann::json ComputeDistributionMetrics(const MetricsOptions& o, HeadRenderer& renderer, bool fid,
                                           bool fid_swap) {
   std::unique_ptr<FeatureExtractor> fx = o.feature_net.empty()
                                              ? MakeBuiltinExtractor()

@@ -1,4 +1,4 @@
-#include "app/head_renderer.h"
+#include "model/head_renderer.h"
 
 #include <algorithm>
 #include <cmath>
