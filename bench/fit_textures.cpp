@@ -28,6 +28,19 @@
 
 namespace {
 
+// Mean over a batch of the IoU of two masks [B,1,H,W] in [0, 1], each thresholded at 0.5.
+double MeanMaskIou(const torch::Tensor& a, const torch::Tensor& b) {
+  auto label_image = [](const torch::Tensor& m) {
+    const torch::Tensor bytes = ((m > 0.5).to(torch::kUInt8) * 255).cpu().contiguous();
+    gh::LabelImage image(static_cast<int>(bytes.size(-1)), static_cast<int>(bytes.size(-2)));
+    std::memcpy(image.data.data(), bytes.data_ptr<uint8_t>(), image.data.size());
+    return image;
+  };
+  double sum = 0;
+  for (int64_t i = 0; i < a.size(0); ++i) sum += gh::MaskIou(label_image(a[i]), label_image(b[i]));
+  return sum / static_cast<double>(std::max<int64_t>(a.size(0), 1));
+}
+
 gh::Image ToImage(const torch::Tensor& chw) {
   auto hwc = chw.detach().clamp(0.0, 1.0).permute({1, 2, 0}).contiguous().to(torch::kFloat);
   gh::Image image(static_cast<int>(hwc.size(1)), static_cast<int>(hwc.size(0)),
@@ -187,8 +200,7 @@ int main(int argc, char** argv) {
       const torch::Tensor& l1 = terms.at("rgb");
       if (step % 25 == 0 || step == steps) {
         const double psnr = gh::model::Psnr(r.rgb.detach(), real_rgb).mean().item<double>();
-        const double iou =
-            gh::model::MaskIou(r.mask.detach() > 0.5, real_mask > 0.5).mean().item<double>();
+        const double iou = MeanMaskIou(r.mask.detach(), real_mask);
         std::printf(
             "step %4d  rgb L1 %.4f  PSNR %.2f  mask IoU %.3f  mesh label L1 %.4f  loss %.4f  "
             "%.2f s/step\n",

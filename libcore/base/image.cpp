@@ -194,4 +194,17 @@ Image LabelToImage(const LabelImage& labels, float scale) {
   return out;
 }
 
+double MaskIou(const LabelImage& a, const LabelImage& b) {
+  if (a.width != b.width || a.height != b.height || a.data.empty()) {
+    throw Error("MaskIou: label images differ in size");
+  }
+  size_t inter = 0, uni = 0;
+  for (size_t i = 0; i < a.data.size(); ++i) {
+    const bool p = a.data[i] > 127, q = b.data[i] > 127;
+    inter += p && q;
+    uni += p || q;
+  }
+  return uni == 0 ? 1.0 : static_cast<double>(inter) / uni;
+}
+
 }  // namespace gh

@@ -59,5 +59,8 @@ Image ResizeBilinear(const Image& image, int width, int height);
 Image ColorizeSegmentation(const LabelImage& seg);
 // Converts a label image to a 1-channel float image (label / scale).
 Image LabelToImage(const LabelImage& labels, float scale);
+// Intersection over union of two binary masks (pixel > 127) of one size; 1 when both are empty.
+// The one mask IoU of the project: the fidelity metric's and the hair fit's.
+double MaskIou(const LabelImage& a, const LabelImage& b);
 
 }  // namespace gh

@@ -155,17 +155,6 @@ double Ssim(const Image& a, const Image& b) {
   return total / C;
 }
 
-double MaskIou(const LabelImage& a, const LabelImage& b) {
-  RequireSameShape(a, b, "MaskIou");
-  size_t inter = 0, uni = 0;
-  for (size_t i = 0; i < a.data.size(); ++i) {
-    const bool p = a.data[i] > 127, q = b.data[i] > 127;
-    inter += p && q;
-    uni += p || q;
-  }
-  return uni == 0 ? 1.0 : static_cast<double>(inter) / uni;
-}
-
 double LabelIou(const LabelImage& a, const LabelImage& b, int label) {
   RequireSameShape(a, b, "LabelIou");
   size_t inter = 0, uni = 0;

@@ -40,8 +40,7 @@ double Psnr(const Image& a, const Image& b);
 // Structural similarity (Wang et al. 2004): Gaussian window sigma 1.5 (11 taps), K1 0.01, K2 0.03,
 // data range 1, computed per channel on the valid region and averaged.
 double Ssim(const Image& a, const Image& b);
-// Intersection over union of two binary masks (pixel > 127 for 8-bit masks). 1 when both empty.
-double MaskIou(const LabelImage& a, const LabelImage& b);
+// (Mask IoU: MaskIou in base/image.h.)
 // IoU of one label between two label images (NaN when the label is in neither).
 double LabelIou(const LabelImage& a, const LabelImage& b, int label);
 

@@ -96,14 +96,14 @@ std::vector<uint8_t> RenderHairMask(const TriMesh& hair, const TriMesh* head, co
   return mask;
 }
 
-double MaskIou(const std::vector<uint8_t>& rendered, const LabelImage& seg) {
-  long inter = 0, uni = 0;
+// IoU of a rendered hair mask (non-zero) and the hair label of a segmentation.
+double HairIou(const std::vector<uint8_t>& rendered, const LabelImage& seg) {
+  LabelImage fitted(seg.width, seg.height), captured(seg.width, seg.height);
   for (size_t p = 0; p < rendered.size(); ++p) {
-    const bool a = rendered[p] != 0, b = seg.data[p] == kHairLabel;
-    inter += a && b;
-    uni += a || b;
+    fitted.data[p] = rendered[p] != 0 ? 255 : 0;
+    captured.data[p] = seg.data[p] == kHairLabel ? 255 : 0;
   }
-  return uni > 0 ? static_cast<double>(inter) / uni : 1.0;
+  return MaskIou(fitted, captured);
 }
 
 // Overlay of a view: captured-only red, fitted-only blue, both dark grey, head light grey.
@@ -227,7 +227,7 @@ Capture ReadCapture(const std::string& dir) {
 
 double HairIou(const TriMesh& hair, const TriMesh* head, const Camera& camera,
                const LabelImage& seg) {
-  return MaskIou(RenderHairMask(hair, head, camera, seg.width, seg.height), seg);
+  return HairIou(RenderHairMask(hair, head, camera, seg.width, seg.height), seg);
 }
 
 int CountFlippedFaces(const TriMesh& tmpl, const Eigen::MatrixX3d& deformed) {

@@ -4,6 +4,7 @@
 
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
+
 #ifdef USE_C10D_NCCL
 #include <torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp>
 #endif
@@ -12,10 +13,29 @@
 #include <cstdlib>
 
 #include "base/error.h"
+#include "base/stop_signal.h"
 
 namespace gh::model {
 
 namespace {
+
+// The tensors as one flat buffer of `dtype` (one collective for all of them).
+std::vector<torch::Tensor> FlatBuffer(const std::vector<torch::Tensor>& tensors,
+                                      torch::ScalarType dtype) {
+  std::vector<torch::Tensor> flat_parts;
+  for (const auto& t : tensors) flat_parts.push_back(t.reshape({-1}).to(dtype));
+  return {torch::cat(flat_parts).contiguous()};
+}
+
+// Copies the flat buffer back into the tensors it was made of.
+void Unflatten(const torch::Tensor& buffer, const std::vector<torch::Tensor>& tensors) {
+  int64_t offset = 0;
+  for (const auto& t : tensors) {
+    const int64_t n = t.numel();
+    t.copy_(buffer.narrow(0, offset, n).view(t.sizes()));
+    offset += n;
+  }
+}
 
 // An integer environment variable, or `fallback` when unset.
 int EnvInt(const char* name, int fallback) {
@@ -118,17 +138,10 @@ DataParallel::~DataParallel() = default;
 void DataParallel::AverageTensors(const std::vector<torch::Tensor>& tensors) {
   if (!active() || tensors.empty()) return;
   torch::NoGradGuard no_grad;
-  std::vector<torch::Tensor> flat_parts;
-  for (const auto& t : tensors) flat_parts.push_back(t.reshape({-1}).to(torch::kFloat));
-  std::vector<torch::Tensor> buffer = {torch::cat(flat_parts).contiguous()};
+  std::vector<torch::Tensor> buffer = FlatBuffer(tensors, torch::kFloat);
   impl_->group->allreduce(buffer)->wait();
   buffer[0].div_(static_cast<double>(env_.world_size));
-  int64_t offset = 0;
-  for (const auto& t : tensors) {
-    const int64_t n = t.numel();
-    t.copy_(buffer[0].narrow(0, offset, n).view(t.sizes()));
-    offset += n;
-  }
+  Unflatten(buffer[0], tensors);
 }
 
 void DataParallel::AverageGradients(const std::vector<torch::Tensor>& params) {
@@ -145,21 +158,38 @@ void DataParallel::AverageGradients(const std::vector<torch::Tensor>& params) {
 void DataParallel::Broadcast(const std::vector<torch::Tensor>& tensors) {
   if (!active() || tensors.empty()) return;
   torch::NoGradGuard no_grad;
-  std::vector<torch::Tensor> flat_parts;
-  for (const auto& t : tensors) flat_parts.push_back(t.reshape({-1}).to(torch::kDouble));
-  std::vector<torch::Tensor> buffer = {torch::cat(flat_parts).contiguous()};
+  std::vector<torch::Tensor> buffer = FlatBuffer(tensors, torch::kDouble);
   impl_->group->broadcast(buffer)->wait();
-  int64_t offset = 0;
-  for (const auto& t : tensors) {
-    const int64_t n = t.numel();
-    t.copy_(buffer[0].narrow(0, offset, n).view(t.sizes()));
-    offset += n;
-  }
+  Unflatten(buffer[0], tensors);
 }
 
 void DataParallel::Barrier() {
   if (!active()) return;
   impl_->group->barrier()->wait();
+}
+
+std::vector<torch::Tensor> FloatingTensors(torch::nn::Module& m) {
+  std::vector<torch::Tensor> v;
+  for (auto& p : m.parameters()) v.push_back(p);
+  for (auto& b : m.buffers()) {
+    if (b.is_floating_point()) v.push_back(b);
+  }
+  return v;
+}
+
+std::vector<torch::Tensor> Trackers(torch::nn::Module& m) {
+  std::vector<torch::Tensor> v;
+  for (auto& b : m.named_buffers()) {
+    if (b.key().find("w_avg") != std::string::npos) v.push_back(b.value());
+  }
+  return v;
+}
+
+bool AnyProcessStopping(DataParallel& dp) {
+  if (!dp.active()) return StopSignal() != 0;
+  std::vector<torch::Tensor> flag = {torch::full({1}, StopSignal() != 0 ? 1.0 : 0.0)};
+  dp.AverageTensors(flag);
+  return flag[0].item<double>() > 0.0;
 }
 
 }  // namespace gh::model

@@ -55,4 +55,12 @@ class DataParallel {
   std::unique_ptr<Impl> impl_;
 };
 
+// Parameters and floating buffers of a module: what every process starts from (rank 0's values).
+std::vector<torch::Tensor> FloatingTensors(torch::nn::Module& module);
+// Buffers that training changes: the mappings' w_avg trackers. Each is a lerp of its batch's mean
+// w, so the mean over processes of the per-process trackers is the global batch's tracker.
+std::vector<torch::Tensor> Trackers(torch::nn::Module& module);
+// Whether any process got a stop signal (one allreduce of a flag per step when data parallel).
+bool AnyProcessStopping(DataParallel& dp);
+
 }  // namespace gh::model

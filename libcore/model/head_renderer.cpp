@@ -100,6 +100,16 @@ HeadRenderer::HeadRenderer(const std::string& snapshot_path, const std::string& 
   if (threads > 0) torch::set_num_threads(threads);
   generator_ = model::LoadGenerator(snapshot_, device_);
   generator_->eval();
+  ReadTemplates();
+}
+
+HeadRenderer::HeadRenderer(model::Generator generator, const torch::Device& device)
+    : device_(device), generator_(std::move(generator)) {
+  generator_->eval();
+  ReadTemplates();
+}
+
+void HeadRenderer::ReadTemplates() {
   auto to_mesh = [](const torch::Tensor& v, const torch::Tensor& f) {
     TriMesh m;
     torch::Tensor vc = v.detach().to(torch::kCPU, torch::kFloat64).contiguous();

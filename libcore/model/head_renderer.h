@@ -34,6 +34,8 @@ Image DepthToImage(const Image& depth);  // near bright, far dark, background wh
 class HeadRenderer {
  public:
   HeadRenderer(const std::string& snapshot_path, const std::string& device, int threads);
+  // A generator in memory (a training run's EMA generator: shared, not copied); no snapshot path.
+  HeadRenderer(model::Generator generator, const torch::Device& device);
 
   // w_hair, w_face for seeds [B, w_dim] each.
   std::pair<torch::Tensor, torch::Tensor> MapSeeds(const std::vector<uint32_t>& seeds, double psi);
@@ -58,6 +60,7 @@ class HeadRenderer {
   const std::string& snapshot() const { return snapshot_; }
 
  private:
+  void ReadTemplates();
   std::string snapshot_;
   torch::Device device_;
   model::Generator generator_{nullptr};

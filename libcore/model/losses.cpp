@@ -50,15 +50,4 @@ torch::Tensor Psnr(const torch::Tensor& a, const torch::Tensor& b) {
   return -10.0 * torch::log10(mse);
 }
 
-torch::Tensor MaskIou(const torch::Tensor& a, const torch::Tensor& b) {
-  auto fa = a.flatten(1), fb = b.flatten(1);
-  auto inter = (fa & fb).sum(1).to(torch::kDouble);
-  auto uni = (fa | fb).sum(1).to(torch::kDouble);
-  return torch::where(uni > 0, inter / uni.clamp_min(1.0), torch::ones_like(uni));
-}
-
-torch::Tensor SegMiou(const torch::Tensor& labels_a, const torch::Tensor& labels_b) {
-  return 0.5 * (MaskIou(labels_a == 1, labels_b == 1) + MaskIou(labels_a == 2, labels_b == 2));
-}
-
 }  // namespace gh::model

@@ -20,11 +20,8 @@ torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tenso
 torch::Tensor UvTotalVariation(const torch::Tensor& uv, const torch::Tensor& mask,
                                const torch::Tensor& seg_probs);
 
-// Metrics on batches: PSNR (dB) of images in [0,1] per sample [B]; IoU of binary masks per sample;
-// mean IoU over the face and hair classes of label maps per sample (a class absent from both
-// images counts as IoU 1).
+// PSNR (dB) of images in [0,1] per sample [B] (a training run's progress; the held-out metrics
+// are eval/fidelity.h's).
 torch::Tensor Psnr(const torch::Tensor& a, const torch::Tensor& b);
-torch::Tensor MaskIou(const torch::Tensor& a, const torch::Tensor& b);
-torch::Tensor SegMiou(const torch::Tensor& labels_a, const torch::Tensor& labels_b);
 
 }  // namespace gh::model

@@ -5,14 +5,15 @@
 #include <filesystem>
 #include <fstream>
 
-#include "model/head_renderer.h"
 #include "app/stages.h"
+#include "app/train.h"
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/image.h"
 #include "base/log.h"
 #include "cuda_skip.h"
 #include "model/fixture.h"
+#include "model/head_renderer.h"
 #include "model/train.h"
 #include "splat/ply.h"
 #include "splat/render.h"
@@ -42,11 +43,12 @@ class AppTest : public ::testing::Test {
     delete root_;
     delete snapshot_;
   }
-  static RenderOptions Render(const fs::path& out) {
+  static RenderOptions Render(const fs::path& out, const std::string& seeds = "3,5",
+                              const std::string& yaws = "0,180") {
     RenderOptions o;
     o.network = (*root_ / "run").string();
-    o.seeds = "3,5";
-    o.yaws = "0,180";
+    o.seeds = seeds;
+    o.yaws = yaws;
     o.res = 40;
     o.out = out.string();
     o.threads = 1;
@@ -113,9 +115,7 @@ TEST_F(AppTest, RenderWritesEveryOutputWithTheRightSizesAndRanges) {
 
 TEST_F(AppTest, ExportedPlyRendersBackToTheSameImage) {
   test::TempDir dir;
-  RenderOptions o = Render(dir.path());
-  o.seeds = "3";
-  o.yaws = "30";
+  RenderOptions o = Render(dir.path(), "3", "30");
   o.ply = true;
   RunRender(o);
   const GaussianCloud cloud = ReadGaussianPly((dir.path() / "seed0003/gaussians_all.ply").string());
@@ -222,9 +222,7 @@ TEST_F(AppTest, SwapBatchInterpolationAndCfgOutputs) {
 
 TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
   test::TempDir dir;
-  RenderOptions o = Render(dir.path());
-  o.seeds = "0";
-  o.yaws = "0";
+  RenderOptions o = Render(dir.path(), "0", "0");
   o.normals = false;
   o.metrics = "fid,fid_swap,fidelity,id";
   o.num_samples = 12;

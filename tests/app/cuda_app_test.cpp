@@ -5,11 +5,12 @@
 
 #include <filesystem>
 
-#include "model/head_renderer.h"
 #include "app/stages.h"
+#include "app/train.h"
 #include "base/camera.h"
 #include "cuda_skip.h"
 #include "model/fixture.h"
+#include "model/head_renderer.h"
 #include "model/train.h"
 #include "test_util.h"
 

@@ -30,8 +30,8 @@ TEST(CudaTrain, LossCurveFollowsTheCpuRun) {
   GH_REQUIRE_CUDA();
   test::TempDir dir;
   test::WriteTestInputs(dir.path() / "in", 1, 2, 32);
-  RunTrain(ShortRun(dir.path() / "in", dir / "cpu", "cpu"));
-  RunTrain(ShortRun(dir.path() / "in", dir / "gpu", "cuda"));
+  Train(ShortRun(dir.path() / "in", dir / "cpu", "cpu"));
+  Train(ShortRun(dir.path() / "in", dir / "gpu", "cuda"));
   const auto cpu = test::ReadStats(dir / "cpu" / "stats.jsonl");
   const auto gpu = test::ReadStats(dir / "gpu" / "stats.jsonl");
   ASSERT_EQ(cpu.size(), gpu.size());
@@ -56,7 +56,7 @@ TEST(CudaTrain, SnapshotWrittenOnOneDeviceRendersOnTheOther) {
   for (const std::string written_on : {"cpu", "cuda"}) {
     TrainOptions o = ShortRun(dir.path() / "in", dir / ("run_" + written_on), written_on);
     o.total_kimg = 0.004;  // 2 steps, one snapshot at the end
-    const TrainSummary s = RunTrain(o);
+    const TrainSummary s = Train(o);
     ASSERT_FALSE(s.last_snapshot.empty());
     Generator on_cpu = LoadGenerator(s.last_snapshot, torch::kCPU);
     Generator on_gpu = LoadGenerator(s.last_snapshot, torch::kCUDA);

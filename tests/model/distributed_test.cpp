@@ -37,7 +37,7 @@ bool RunWorkerIfAsked() {
   int code = 0;
   try {
     SetQuiet(true);
-    RunTrain(ReadJson(options_path).get<TrainOptions>(), DistributedEnvFromEnvironment());
+    Train(ReadJson(options_path).get<TrainOptions>(), DistributedEnvFromEnvironment());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "data-parallel worker failed: %s\n", e.what());
     code = 1;
@@ -93,7 +93,7 @@ TEST(DataParallel, TwoProcessesEndWithTheParametersOfOne) {
   o.snapshot_ticks = 1;
   o.face_drop_prob = 0.5;
   o.gpc_prob = 0.5;
-  const TrainSummary one = RunTrain(o, DistributedEnv{});
+  const TrainSummary one = Train(o, DistributedEnv{});
 
   TrainOptions t = o;
   t.out = (dir / "two").string();
@@ -204,7 +204,7 @@ TEST(DataParallel, EnvironmentOfTorchrunAndSlurm) {
   DistributedEnv two;
   two.world_size = 2;
   try {
-    RunTrain(o, two);
+    Train(o, two);
     ADD_FAILURE() << "batch 3 over 2 processes accepted";
   } catch (const OptionError& e) {
     EXPECT_EQ(e.field(), "batch");

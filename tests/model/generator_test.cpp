@@ -336,9 +336,6 @@ TEST(Losses, TermsBehave) {
   // Metrics.
   auto a = torch::rand({2, 3, 8, 8});
   EXPECT_GT(Psnr(a, a).min().item<double>(), 90.0);
-  auto m = torch::rand({2, 8, 8}) > 0.5;
-  EXPECT_TRUE(torch::allclose(MaskIou(m, m), torch::ones({2}, torch::kDouble)));
-  EXPECT_TRUE(torch::allclose(MaskIou(m, ~m), torch::zeros({2}, torch::kDouble)));
 }
 
 }  // namespace

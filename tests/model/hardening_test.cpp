@@ -52,7 +52,7 @@ test::TempDir* TrainHardening::dir_ = nullptr;
 // every tick appears once, in order. A stale snapshot temporary is removed.
 TEST_F(TrainHardening, ResumeRepeatsNoTickAndRemovesStaleTemporaries) {
   TrainOptions o = Options("resume");
-  RunTrain(o);
+  Train(o);
   const fs::path stats = fs::path(o.out) / "stats.jsonl";
   ASSERT_EQ(ReadLines(stats).size(), 3u);
   {
@@ -66,7 +66,7 @@ TEST_F(TrainHardening, ResumeRepeatsNoTickAndRemovesStaleTemporaries) {
   std::ofstream(stale) << "half a snapshot";
   o.total_kimg = 0.012;
   o.resume = true;
-  RunTrain(o);
+  Train(o);
   EXPECT_FALSE(fs::exists(stale));
   const auto lines = ReadLines(stats);
   ASSERT_EQ(lines.size(), 6u);
@@ -83,7 +83,7 @@ TEST_F(TrainHardening, ResumeWithoutSnapshotStartsFreshAndDoesNotAppend) {
   std::ofstream(fs::path(o.out) / "stats.jsonl") << R"({"tick": 9, "kimg": 0.5})"
                                                  << "\n";
   o.resume = true;
-  const TrainSummary s = RunTrain(o);
+  const TrainSummary s = Train(o);
   EXPECT_TRUE(fs::exists(s.last_snapshot));
   const auto lines = ReadLines(fs::path(o.out) / "stats.jsonl");
   ASSERT_EQ(lines.size(), 3u);
@@ -93,7 +93,7 @@ TEST_F(TrainHardening, ResumeWithoutSnapshotStartsFreshAndDoesNotAppend) {
 // A changed byte inside a record fails its CRC: an InputError naming the file, in one line.
 TEST_F(TrainHardening, CorruptSnapshotIsOneLineInputError) {
   TrainOptions o = Options("crc");
-  const TrainSummary s = RunTrain(o);
+  const TrainSummary s = Train(o);
   std::string bytes = ReadBytes(s.last_snapshot);
   ASSERT_GT(bytes.size(), 1000u);
   const fs::path bad = dir_->path() / "bad.pt";
@@ -124,10 +124,10 @@ TEST_F(TrainHardening, CorruptSnapshotIsOneLineInputError) {
 // Identical runs write byte-identical snapshot files (farms compare them by hash).
 TEST_F(TrainHardening, IdenticalRunsWriteIdenticalSnapshotFiles) {
   // The same folder both times: the options (with --out) are part of the snapshot.
-  const TrainSummary a = RunTrain(Options("same"));
+  const TrainSummary a = Train(Options("same"));
   const std::string first = ReadBytes(a.last_snapshot);
   fs::remove_all(dir_->path() / "same");
-  const TrainSummary b = RunTrain(Options("same"));
+  const TrainSummary b = Train(Options("same"));
   EXPECT_TRUE(first == ReadBytes(b.last_snapshot));
   // Both runs of one process may get the same heap addresses, so also check that no memory
   // address (LibTorch keys its optimiser state by them, "0x55d1c3a4b2c0") and no temporary
@@ -145,14 +145,14 @@ TEST_F(TrainHardening, IdenticalRunsWriteIdenticalSnapshotFiles) {
 
 // A full disk at the snapshot: an Error saying so with the final path, no temporary left.
 TEST_F(TrainHardening, FullDiskAtTheSnapshotIsAClearError) {
-  const TrainSummary probe = RunTrain(Options("probe"));
+  const TrainSummary probe = Train(Options("probe"));
   const auto snapshot_kb = static_cast<int>(fs::file_size(probe.last_snapshot) / 1024);
   test::SmallTmpfs disk(std::max(64, snapshot_kb / 2));
   if (!disk.mounted()) GTEST_SKIP() << disk.why();
   TrainOptions o = Options("unused");
   o.out = (disk / "run").string();
   try {
-    RunTrain(o);
+    Train(o);
     ADD_FAILURE() << "a full disk went unnoticed";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("no space left on device"), std::string::npos) << e.what();

@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <fstream>
+#include <functional>
 #include <thread>
 
 #include "base/error.h"
@@ -40,7 +41,7 @@ TEST_F(TrainTest, TinyRunOverfitsOneSubject) {
   o.kimg_per_tick = 0.01;  // stats over 5 steps: the first line is the untrained model
   o.snapshot_ticks = 1000;
   o.face_drop_prob = 0.0;
-  const TrainSummary s = RunTrain(o);
+  const TrainSummary s = Train(o);
   const auto stats = test::ReadStats(fs::path(o.out) / "stats.jsonl");
   ASSERT_GE(stats.size(), 5u);
   const double first = stats.front()["G/rgb"], last = stats.back()["G/rgb"];
@@ -74,14 +75,14 @@ TEST_F(TrainTest, ResumeGivesTheSameStepsAsAnUnbrokenRun) {
   o.total_kimg = 0.012;  // 6 steps of 2, R1 every 2nd step, adversarial on
   o.kimg_per_tick = 0.006;
   o.snapshot_ticks = 1;
-  RunTrain(o);
+  Train(o);
   TrainOptions b = o;
   b.out = (dir_->path() / "b").string();
   b.total_kimg = 0.006;  // 3 steps, snapshot, then resume to 6
-  RunTrain(b);
+  Train(b);
   b.total_kimg = 0.012;
   b.resume = true;
-  const TrainSummary sb = RunTrain(b);
+  const TrainSummary sb = Train(b);
   Generator ga = LoadGenerator(FindLatestSnapshot(o.out));
   Generator gb = LoadGenerator(sb.last_snapshot);
   auto pa = ga->named_parameters();
@@ -90,7 +91,7 @@ TEST_F(TrainTest, ResumeGivesTheSameStepsAsAnUnbrokenRun) {
   }
   // A run folder with a run in it is not overwritten by accident.
   TrainOptions again = o;
-  EXPECT_THROW(RunTrain(again), InputError);
+  EXPECT_THROW(Train(again), InputError);
 }
 
 // SIGTERM (what Slurm sends before it preempts or requeues a job) in the middle of a run: the
@@ -101,13 +102,13 @@ TEST_F(TrainTest, SigtermSnapshotsTheCurrentStepAndResumeMatchesAnUnbrokenRun) {
   o.total_kimg = 0.08;  // 40 steps of 2, ticks every 4 steps, snapshots only at the end
   o.kimg_per_tick = 0.008;
   o.snapshot_ticks = 100;
-  RunTrain(o);
+  Train(o);
   TrainOptions b = o;
   b.out = (dir_->path() / "s").string();
   std::string stopped;
   std::thread run([&] {
     try {
-      RunTrain(b);
+      Train(b);
     } catch (const StoppedError& e) {
       stopped = e.what();
     }
@@ -126,7 +127,7 @@ TEST_F(TrainTest, SigtermSnapshotsTheCurrentStepAndResumeMatchesAnUnbrokenRun) {
   EXPECT_GT(stop_step, 0);
   EXPECT_LT(stop_step, 40) << stopped;
   b.resume = true;
-  const TrainSummary sb = RunTrain(b);
+  const TrainSummary sb = Train(b);
   EXPECT_EQ(sb.steps, 40);
   Generator ga = LoadGenerator(FindLatestSnapshot(o.out));
   Generator gb = LoadGenerator(sb.last_snapshot);
@@ -143,7 +144,7 @@ TEST_F(TrainTest, BadInputsAreRefused) {
   {
     TrainOptions m = o;
     m.data = (dir_->path() / "missing").string();
-    EXPECT_THROW(RunTrain(m), InputError);
+    EXPECT_THROW(Train(m), InputError);
   }
   {
     // A PCA whose topology differs from the hair template.
@@ -152,7 +153,7 @@ TEST_F(TrainTest, BadInputsAreRefused) {
                  test::TestHairPca(test::Ellipsoid({0, 0, 0}, {0.2, 0.3, 0.25}, 20, 10, 0.7)));
     TrainOptions m = o;
     m.pca = other.string();
-    EXPECT_THROW(RunTrain(m), InputError);
+    EXPECT_THROW(Train(m), InputError);
   }
   {
     // Templates folder without its manifest.
@@ -162,7 +163,7 @@ TEST_F(TrainTest, BadInputsAreRefused) {
     fs::copy(root / "templates" / "hair.obj", t / "hair.obj");
     TrainOptions m = o;
     m.templates = t.string();
-    EXPECT_THROW(RunTrain(m), InputError);
+    EXPECT_THROW(Train(m), InputError);
   }
   {
     // A dataset whose images are corrupt: the first batch that reads one stops the run with an
@@ -176,7 +177,7 @@ TEST_F(TrainTest, BadInputsAreRefused) {
     m.out = (dir_->path() / "bad_corrupt").string();
     // Found by the up-front header check, before the run folder exists.
     try {
-      RunTrain(m);
+      Train(m);
       ADD_FAILURE() << "a data set of corrupt images was accepted";
     } catch (const InputError& e) {
       EXPECT_NE(e.path().find((d / "images").string()), std::string::npos) << e.what();
@@ -192,41 +193,35 @@ TEST(TrainOptionsCheck, NamesTheBadField) {
   o.pca = "p";
   o.out = "o";
   EXPECT_NO_THROW(o.Check());
-  auto expect_field = [](TrainOptions bad, const std::string& field) {
+  // Each bad value alone makes Check() name its field.
+  auto expect_field = [&o](const std::string& field,
+                           const std::function<void(TrainOptions&)>& bad) {
+    TrainOptions b = o;
+    bad(b);
     try {
-      bad.Check();
+      b.Check();
       ADD_FAILURE() << "accepted bad " << field;
     } catch (const OptionError& e) {
       EXPECT_EQ(e.field(), field);
     }
   };
+  expect_field("texture_res", [](TrainOptions& b) { b.texture_res = 48; });
+  expect_field("batch", [](TrainOptions& b) { b.batch = 0; });
+  expect_field("device", [](TrainOptions& b) { b.device = "tpu"; });
+  expect_field("attention_tokens", [](TrainOptions& b) { b.attention_tokens = 7; });
+  expect_field("data", [](TrainOptions& b) { b.data = ""; });
   TrainOptions b = o;
-  b.texture_res = 48;
-  expect_field(b, "texture_res");
-  b = o;
-  b.batch = 0;
-  expect_field(b, "batch");
-  b = o;
-  b.device = "tpu";
-  expect_field(b, "device");
-  b = o;
-  b.attention_tokens = 7;
-  expect_field(b, "attention_tokens");
-  b = o;
-  b.data = "";
-  expect_field(b, "data");
-  b = o;
   b.device = "cuda";
   b.data = "d";
   if (test::CudaSkipReason().empty()) {
-    EXPECT_THROW(RunTrain(b), InputError);  // cuda accepted; the dataset 'd' is missing
+    EXPECT_THROW(Train(b), InputError);  // cuda accepted; the dataset 'd' is missing
   } else {
-    EXPECT_THROW(RunTrain(b), OptionError);  // no CUDA kernels or device: says so
+    EXPECT_THROW(Train(b), OptionError);  // no CUDA kernels or device: says so
   }
   b.device = "gpu";
-  EXPECT_THROW(RunTrain(b), OptionError);
+  EXPECT_THROW(Train(b), OptionError);
   b.device = "cuda:x";
-  EXPECT_THROW(RunTrain(b), OptionError);
+  EXPECT_THROW(Train(b), OptionError);
 }
 
 TEST(TrainProfiles, ShippedProfilesParseAndCheck) {

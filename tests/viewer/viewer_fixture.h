@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "app/train.h"
 #include "base/fileio.h"
 #include "base/image.h"
 #include "model/fixture.h"

@@ -2,6 +2,7 @@
 //   train --data DIR --templates DIR --pca DIR --out RUN [--profile quick|cpu|paper] [--resume]
 // A profile is a config file (configs/train/<name>.json); --config FILE is merged over it and
 // flags given on the command line win over both.
+#include "app/train.h"
 #include "model/train.h"
 #include "tool_main.h"
 
