@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <random>
 #include <string>
 
@@ -243,14 +244,16 @@ FidelityEvaluation::FidelityEvaluation(const FidelitySet& set) : set_(set) {
   if (set_.baseline_subjects <= 0) return;
   // Baseline: the mean teacher image of other subjects at each view (the best a model that
   // ignores z can do in L2), its mask and its majority label.
-  std::vector<ProceduralTeacher> others;
-  for (int i = 0; i < set_.baseline_subjects; ++i)
-    others.emplace_back(LatentFromSeed(kBaselineSeed + static_cast<uint32_t>(i)));
+  std::vector<std::unique_ptr<ProceduralTeacher>> others;
+  for (int i = 0; i < set_.baseline_subjects; ++i) {
+    others.push_back(std::make_unique<ProceduralTeacher>(
+        LatentFromSeed(kBaselineSeed + static_cast<uint32_t>(i))));
+  }
   for (const auto& cams : cameras_) {
     std::vector<TeacherRender> means;
     for (const Camera& cam : cams) {
       std::vector<TeacherRender> renders;
-      for (const ProceduralTeacher& t : others) renders.push_back(t.Render(cam, res, res));
+      for (const auto& t : others) renders.push_back(t->Render(cam, res, res));
       means.push_back(MeanRender(renders));
     }
     baseline_.push_back(std::move(means));

@@ -5,16 +5,12 @@
 #include "base/camera.h"
 #include "base/image.h"
 #include "base/rng.h"
+#include "model/head_renderer.h"
 #include "model/train.h"
 
 namespace gh::model {
 
 namespace {
-
-torch::Tensor LabelTensor(const Camera& camera) {
-  const CameraLabel label = ToLabel(camera);
-  return torch::from_blob(const_cast<float*>(label.data()), {25}, torch::kFloat).clone();
-}
 
 Image ToImage(const torch::Tensor& chw) {
   auto hwc =
@@ -48,7 +44,7 @@ void WriteFakesGrid(Generator& g, const TrainOptions& o, const fs::path& path,
   const auto seeds = ParseSeedList(o.grid_seeds, "grid_seeds");
   auto z = LatentsFromSeeds(seeds).to(device);
   const int64_t s = z.size(0);
-  auto front = LabelTensor(OrbitCamera(0.0, 0.0)).unsqueeze(0).expand({s, 25}).to(device);
+  auto front = CameraLabelsTensor({OrbitCamera(0.0, 0.0)}).expand({s, 25}).to(device);
   auto [w_hair, w_face] = g->Map(z, front);
   SynthesisControl control;
   control.noise_mode = NoiseMode::kConst;
@@ -57,7 +53,7 @@ void WriteFakesGrid(Generator& g, const TrainOptions& o, const fs::path& path,
   std::vector<std::vector<Image>> rgb_rows(s), seg_rows(s);
   for (int y = 0; y < o.grid_yaws; ++y) {
     const double yaw = o.grid_yaws == 1 ? 0.0 : 180.0 * y / (o.grid_yaws - 1);
-    auto label = LabelTensor(OrbitCamera(yaw, 0.0)).unsqueeze(0).expand({s, 25}).to(device);
+    auto label = CameraLabelsTensor({OrbitCamera(yaw, 0.0)}).expand({s, 25}).to(device);
     auto [wfc, k] = SplitCameraLabels(label);
     auto r = RenderGenerated(g, out, wfc, k, o.image_res, false);
     auto seg = r.seg.argmax(1);

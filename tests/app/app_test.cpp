@@ -281,6 +281,43 @@ TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
   EXPECT_NE(id.find("no --id-net given"), std::string::npos);
 }
 
+// The trainer's per-snapshot fidelity and `render --metrics fidelity` are one protocol: on the
+// same snapshot, held-out seeds, cameras and resolution they give the same figures.
+TEST_F(AppTest, TrainAndRenderMeasureFidelityAlike) {
+  test::TempDir dir;
+  model::TrainOptions t = test::TinyTrainOptions(*root_, (dir.path() / "run").string());
+  t.total_kimg = 0.004;  // two steps of batch 2, one snapshot
+  t.kimg_per_tick = 0.002;
+  t.snapshot_ticks = 100;
+  t.eval_seeds = "100-101";
+  t.eval_cameras = 2;
+  t.baseline_subjects = 2;
+  const model::TrainSummary s = model::RunTrain(t);
+  ASSERT_EQ(s.final_metrics.at("metric"), "fidelity");
+  EXPECT_EQ(s.final_metrics.at("num_views"), 4);
+  const Json& trained = s.final_metrics.at("results");
+  for (const char* key : {"psnr_baseline", "mask_iou_baseline", "seg_miou_face_hair_baseline",
+                          "swap_hair_change", "swap_face_change"}) {
+    EXPECT_TRUE(trained.contains(key)) << key;
+  }
+  RenderOptions o = Render(dir.path() / "render", "0", "0");
+  o.network = s.last_snapshot;
+  o.normals = false;
+  o.metrics = "fidelity";
+  o.eval_seeds = t.eval_seeds;
+  o.eval_cameras = t.eval_cameras;
+  o.metric_res = t.image_res;
+  RunRender(o);
+  const std::string text = ReadText(dir.path() / "run" / "metric-fidelity.jsonl");
+  const std::string last = text.substr(text.rfind('\n', text.size() - 2) + 1);
+  const Json rendered = Json::parse(last).at("results");
+  for (const char* key : {"psnr", "ssim", "mask_iou", "seg_miou_face_hair", "mask_spill_share",
+                          "mesh_spill_share", "swap_hair_change", "swap_face_change"}) {
+    EXPECT_EQ(rendered.at(key).get<double>(), trained.at(key).get<double>()) << key;
+  }
+  EXPECT_FALSE(rendered.contains("psnr_baseline"));  // render measures no baseline
+}
+
 // Starts a new peak (VmHWM) at the current resident memory; false where Linux does not offer it.
 bool ResetPeakRss() {
   std::ofstream clear("/proc/self/clear_refs");
