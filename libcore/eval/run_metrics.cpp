@@ -1,0 +1,135 @@
+#include "eval/run_metrics.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "base/error.h"
+#include "base/fileio.h"
+#include "base/log.h"
+#include "base/rng.h"
+#include "base/runrecord.h"
+#include "eval/distribution_metrics.h"
+#include "eval/features.h"
+#include "eval/fidelity.h"
+#include "eval/metrics.h"
+#include "model/train.h"
+
+namespace gh {
+
+namespace {
+
+constexpr const char* kMetricNames[] = {"fid", "fid_swap", "fidelity", "id"};
+
+std::vector<std::string> SplitMetricList(const std::string& text) {
+  std::vector<std::string> items;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    item.erase(0, item.find_first_not_of(" "));
+    item.erase(item.find_last_not_of(" ") + 1);
+    if (!item.empty()) items.push_back(item);
+  }
+  return items;
+}
+
+void AppendMetric(const fs::path& run_dir, const std::string& name, const Json& line) {
+  const fs::path path = run_dir / ("metric-" + name + ".jsonl");
+  std::ofstream out(path, std::ios::app);
+  if (!out) throw Error("cannot append to " + path.string());
+  out << line.dump() << "\n";
+  out.close();
+  if (!out) throw Error("cannot append to " + path.string() + " (disk full?)");
+  LogInfo("%s", line.dump().c_str());
+}
+
+}  // namespace
+
+void CheckMetricList(const std::string& metrics) {
+  for (const auto& m : SplitMetricList(metrics)) {
+    const bool known =
+        std::find(std::begin(kMetricNames), std::end(kMetricNames), m) != std::end(kMetricNames);
+    GH_CHECK_OPTION(known, "metrics",
+                    "has an unknown metric '" + m + "' (fid, fid_swap, fidelity, id)");
+  }
+}
+
+void RunMetrics(const MetricsOptions& o, HeadRenderer& renderer) {
+  const fs::path run_dir = fs::path(renderer.snapshot()).parent_path();
+  const auto names = SplitMetricList(o.metrics);
+  auto wants = [&](const char* n) {
+    return std::find(names.begin(), names.end(), n) != names.end();
+  };
+  Json base = Json::object();
+  base["snapshot"] = fs::path(renderer.snapshot()).filename().string();
+  base["timestamp"] = NowUtcIso8601();
+  if (wants("fid") || wants("fid_swap")) {
+    LogHeading("Distribution metrics");
+    Json line = base;
+    line.update(ComputeDistributionMetrics(o, renderer, wants("fid"), wants("fid_swap")));
+    AppendMetric(run_dir, line.at("metric").get<std::string>(), line);
+  }
+  if (wants("fidelity")) {
+    LogHeading("Fidelity to the teacher (held-out seeds)");
+    Timer timer;
+    FidelitySet set;
+    set.seeds = ParseSeedList(o.eval_seeds, "eval_seeds");
+    set.cameras = o.eval_cameras;
+    set.resolution = o.metric_res;
+    std::vector<Image> grid;  // per held-out seed (first 8): teacher, student, |error| x 2
+    const FidelityEvaluation evaluation(set);
+    Json line = base;
+    line["metric"] = "fidelity";
+    line["results"] = evaluation.Evaluate(renderer, &grid);
+    const fs::path grid_path = fs::path(o.out) / "fidelity_grid.png";
+    WriteImage(grid_path.string(), MakeGrid(grid, 6, 2, 1.0f));
+    LogInfo("fidelity grid (teacher | student | 2 |error|, first camera of each seed): %s",
+            grid_path.string().c_str());
+    line["num_views"] = evaluation.Views();
+    line["resolution"] = o.metric_res;
+    line["total_time"] = timer.Seconds();
+    AppendMetric(run_dir, "fidelity", line);
+  }
+  if (wants("id")) {
+    LogHeading("Multi-view identity consistency");
+    Json line = base;
+    line["metric"] = "id_consistency";
+    if (o.id_net.empty()) {
+      LogWarn(
+          "no --id-net given: multi-view identity consistency needs a face-recognition "
+          "TorchScript network (e.g. ArcFace); not computed");
+      line["results"] = {{"id_consistency", nullptr}};
+      line["skipped"] = "no --id-net given";
+    } else {
+      IdentityNetwork net(o.id_net, o.device);
+      const auto seeds = ParseSeedList(o.eval_seeds, "eval_seeds");
+      double total = 0;
+      int pairs = 0;
+      for (uint32_t seed : seeds) {
+        auto [w_hair, w_face] = renderer.MapSeeds({seed}, o.trunc);
+        auto out = renderer.Synthesize(w_hair, w_face, o.cfg);
+        // Frontal reference against views within the face-visible range (as the paper's protocol).
+        std::vector<Camera> cams;
+        for (double yaw : {0.0, -30.0, 30.0, -60.0, 60.0}) cams.push_back(OrbitCamera(yaw, 0));
+        std::vector<Image> images;
+        for (const auto& v : renderer.RenderViews(out, 0, cams, o.metric_res, false))
+          images.push_back(v.rgb);
+        const auto e = net.Embed(images);
+        const int d = net.Dim();
+        for (size_t k = 1; k < images.size(); ++k) {
+          double dot = 0;
+          for (int j = 0; j < d; ++j) dot += e[j] * e[k * d + j];
+          total += dot;
+          ++pairs;
+        }
+      }
+      line["results"] = {{"id_consistency", total / std::max(pairs, 1)}};
+      line["num_pairs"] = pairs;
+    }
+    AppendMetric(run_dir, "id", line);
+  }
+}
+
+}  // namespace gh
