@@ -24,7 +24,7 @@
 #include "model/generator.h"
 #include "model/losses.h"
 #include "model/train.h"
-#include "teacher/dataset.h"
+#include "io/dataset.h"
 
 namespace {
 

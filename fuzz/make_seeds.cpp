@@ -9,7 +9,8 @@
 #include "base/mesh.h"
 #include "base/npy.h"
 #include "splat/ply.h"
-#include "teacher/dataset.h"
+#include "io/dataset.h"
+#include "io/formats.h"
 
 int main(int argc, char** argv) {
   if (argc != 2) return 2;
@@ -55,7 +56,7 @@ int main(int argc, char** argv) {
   gh::WriteImage((dir("exr") / "a.exr").string(), image);
   gh::WriteTextAtomic(dir("config") / "a.json", "{\"seed\": 3, \"out\": \"x\", \"lr\": 0.5}\n");
   gh::WriteTextAtomic(dir("config") / "a.ini", "[train]\nseed = 3\nout = \"x\"\nlr = 0.5\n");
-  gh::Json manifest = gh::MakeManifest("3dgh.capture", 1);
+  gh::Json manifest = gh::io::MakeManifest(gh::io::kCaptureFormat);
   manifest["cameras"] = {"c0", "c1"};
   gh::WriteJsonAtomic(dir("manifest") / "manifest.json", manifest);
   std::vector<gh::DatasetEntry> entries(2);

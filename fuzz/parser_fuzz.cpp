@@ -17,7 +17,8 @@
 #include "base/mesh.h"
 #include "base/npy.h"
 #include "splat/ply.h"
-#include "teacher/dataset.h"
+#include "io/dataset.h"
+#include "io/formats.h"
 
 namespace {
 
@@ -47,7 +48,7 @@ void Parse(const std::string& target, const uint8_t* data, size_t size) {
   } else if (target == "config") {
     gh::ReadConfigFile(WriteInput(data, size, ".cfg"));
   } else if (target == "manifest") {
-    gh::ReadManifest(WriteInput(data, size, ".json"), "3dgh.capture", 1, 1);
+    gh::io::ReadManifest(WriteInput(data, size, ".json"), gh::io::kCaptureFormat);
   } else if (target == "dataset_json") {
     const gh::Json labels = gh::ReadLabelsJson(WriteInput(data, size, ".json"));
     if (labels.is_object() && labels.contains("labels") && labels["labels"].is_array()) {

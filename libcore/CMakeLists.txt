@@ -71,10 +71,15 @@ gh_module(base DEPS ${GH_EXTERNAL_DEPS})
 # numpy's RandomState is reproduced bit for bit only without fused multiply-adds.
 set_source_files_properties(base/rng.cpp TARGET_DIRECTORY core_base_obj PROPERTIES
                             COMPILE_OPTIONS -ffp-contract=off)
+# io: the files between stages (formats registry, data sets, captures, run records, viewer page).
+gh_module(io DEPS core_base)
+# Where this build puts the viewer page (one of the places `--viewer` looks).
+set_source_files_properties(io/viewer.cpp TARGET_DIRECTORY core_io_obj PROPERTIES
+                            COMPILE_DEFINITIONS GH_VIEWER_BUNDLE_DIR="${GH_VIEWER_DIST}")
 gh_module(templates DEPS core_base CGAL::CGAL)
 gh_module(teacher DEPS core_base core_templates)
 gh_module(splat TORCH DEPS core_base)
-gh_module(geom TORCH DEPS core_base core_templates)
+gh_module(geom TORCH DEPS core_base core_io core_templates)
 # The z-buffer's two passes recompute each depth and compare bits, and the tile binning counts and
 # then writes each splat's tiles: no multiply-add contraction there, so both copies round alike.
 if(TARGET core_geom_cuda)
@@ -83,19 +88,15 @@ if(TARGET core_geom_cuda)
   set_source_files_properties(splat/cuda/tile_binning.cu TARGET_DIRECTORY core_splat_cuda
                               PROPERTIES COMPILE_OPTIONS -fmad=false)
 endif()
-gh_module(model TORCH DEPS core_base core_templates core_splat core_geom core_teacher)
+gh_module(model TORCH DEPS core_base core_io core_templates core_splat core_geom)
 if(GH_CUDA AND GH_NCCL)
   set_source_files_properties(model/distributed.cpp TARGET_DIRECTORY core_model_obj PROPERTIES
       COMPILE_DEFINITIONS USE_C10D_NCCL
       INCLUDE_DIRECTORIES "${GH_NCCL_INCLUDE_DIR};${CUDAToolkit_INCLUDE_DIRS}")
 endif()
-gh_module(eval TORCH DEPS core_base core_model core_teacher)
-gh_module(app TORCH DEPS core_model core_eval core_teacher core_splat)
-# Where this build puts the viewer page (one of the places `--viewer` looks). No torch in that
-# file: it skips the shared precompiled header, whose flags must not differ.
-set_source_files_properties(app/viewer.cpp TARGET_DIRECTORY core_app_obj PROPERTIES
-                            COMPILE_DEFINITIONS GH_VIEWER_BUNDLE_DIR="${GH_VIEWER_DIST}"
-                            SKIP_PRECOMPILE_HEADERS ON)
+gh_module(eval TORCH DEPS core_base core_io core_model core_teacher)
+# stages: per stage its options, Check() and Run(), on top of every module.
+gh_module(stages TORCH DEPS core_io core_templates core_teacher core_geom core_model core_eval)
 
 # Without GH_CUDA but with nvcc: the LibTorch glue of the CUDA branches (*_cuda.cpp, and the
 # dispatching files, whose CUDA branches are compiled only under GH_WITH_CUDA) is compiled here

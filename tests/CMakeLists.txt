@@ -2,7 +2,7 @@
 # against that module's archive (and what it depends on), so a module's tests build on their own.
 include(GoogleTest)
 function(gh_test module)
-  cmake_parse_arguments(T "TORCH" "" "" ${ARGN})
+  cmake_parse_arguments(T "TORCH" "" "DEPS" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cpp)
   if(NOT srcs)
     return()
@@ -10,7 +10,7 @@ function(gh_test module)
   add_executable(test_${module} ${srcs} ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp
                  ${CMAKE_CURRENT_SOURCE_DIR}/test_util.cpp)
   target_include_directories(test_${module} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(test_${module} PRIVATE core_${module} GTest::gtest)
+  target_link_libraries(test_${module} PRIVATE core_${module} ${T_DEPS} GTest::gtest)
   target_compile_definitions(test_${module} PRIVATE
       GH_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GH_BINARY_DIR="${PROJECT_BINARY_DIR}")
   if(T_TORCH)
@@ -23,13 +23,15 @@ function(gh_test module)
 endfunction()
 
 gh_test(base)
+gh_test(io)
 gh_test(templates)
 gh_test(teacher)
 gh_test(splat TORCH)
 gh_test(geom TORCH)
-gh_test(model TORCH)
-gh_test(eval TORCH)
-gh_test(app TORCH)
+# The model and eval tests make their tiny data sets with the teacher stage.
+gh_test(model TORCH DEPS core_stages)
+gh_test(eval TORCH DEPS core_stages)
+gh_test(stages TORCH)
 
 # Tool-level tests: run the built executables (bad paths, bad options, exit codes, small end to end).
 file(GLOB tool_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/*_test.cpp)
@@ -37,7 +39,7 @@ if(tool_tests)
   add_executable(test_tools ${tool_tests} ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp
                  ${CMAKE_CURRENT_SOURCE_DIR}/test_util.cpp)
   target_include_directories(test_tools PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(test_tools PRIVATE core_base GTest::gtest)
+  target_link_libraries(test_tools PRIVATE core_stages GTest::gtest)
   target_compile_definitions(test_tools PRIVATE
       GH_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GH_BINARY_DIR="${PROJECT_BINARY_DIR}"
       GH_TOOLS_DIR="${PROJECT_BINARY_DIR}/tools")
@@ -62,7 +64,7 @@ if(viewer_tests)
   add_executable(test_viewer ${viewer_tests} ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp
                  ${CMAKE_CURRENT_SOURCE_DIR}/test_util.cpp)
   target_include_directories(test_viewer PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(test_viewer PRIVATE core_app GTest::gtest)
+  target_link_libraries(test_viewer PRIVATE core_stages GTest::gtest)
   if(GH_VIEWER_BUILT)
     set(viewer_built 1)
   else()

@@ -170,37 +170,6 @@ Json ReadJson(const fs::path& path) {
   }
 }
 
-Json MakeManifest(const std::string& format, int version) {
-  Json json = Json::object();
-  json["format"] = format;
-  json["version"] = version;
-  return json;
-}
-
-Json ReadManifest(const fs::path& path, const std::string& format, int min_version,
-                  int max_version) {
-  Json json = ReadJson(path);
-  if (!json.is_object()) throw InputError(path.string(), "manifest is not a JSON object");
-  if (!json.contains("format") || !json["format"].is_string()) {
-    throw InputError(path.string(), "manifest has no 'format' string (expected '" + format + "')");
-  }
-  if (json["format"].get<std::string>() != format) {
-    throw InputError(path.string(), "manifest format is '" + json["format"].get<std::string>() +
-                                        "', expected '" + format + "'");
-  }
-  if (!json.contains("version") || !json["version"].is_number_integer()) {
-    throw InputError(path.string(), "manifest has no integer 'version'");
-  }
-  const int version = json["version"].get<int>();
-  if (version < min_version || version > max_version) {
-    throw InputError(path.string(), "manifest version " + std::to_string(version) +
-                                        " is not supported (this build reads " +
-                                        std::to_string(min_version) + " to " +
-                                        std::to_string(max_version) + ")");
-  }
-  return json;
-}
-
 void RequireFile(const fs::path& path, const std::string& what) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(path.string(), what + " does not exist");

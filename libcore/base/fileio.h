@@ -40,12 +40,6 @@ std::string ReadText(const fs::path& path);  // throws InputError when missing o
 void WriteJsonAtomic(const fs::path& path, const Json& json);
 Json ReadJson(const fs::path& path);  // throws InputError with the path and the parse error
 
-// A manifest is a JSON object with "format" (string) and "version" (int) at its top.
-Json MakeManifest(const std::string& format, int version);
-// Reads a manifest and checks its format and that its version lies in [min_version, max_version].
-Json ReadManifest(const fs::path& path, const std::string& format, int min_version,
-                  int max_version);
-
 // Typed field access with errors that name the file and the key.
 template <typename T>
 T JsonGet(const Json& json, const std::string& key, const fs::path& source);

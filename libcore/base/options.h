@@ -5,9 +5,9 @@
 // JSON field and the config-file key are `name`), the command-line flag (`--name` with '-' for
 // '_'; bools get `--name` and `--no-name`) and the help line ("help [unit]", default shown):
 //
-//   #define GH_FIT_HAIR_OPTIONS(X)                                  \
-//     X(std::string, capture, "", "", "subject capture folder")     \
-//     X(int, iterations, 500, "steps", "Adam steps")
+//   #define GH_FIT_HAIR_OPTIONS(X) X(std::string, capture, "", "", "capture folder")
+//                                   X(int, iterations, 500, "steps", "Adam steps")
+// (one row per line, each ending in a backslash)
 //   struct FitHairOptions {
 //     GH_OPTION_FIELDS(GH_FIT_HAIR_OPTIONS)
 //     void Check() const;

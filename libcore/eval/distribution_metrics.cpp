@@ -14,7 +14,7 @@
 #include "eval/features.h"
 #include "eval/metrics.h"
 #include "model/train.h"
-#include "teacher/dataset.h"
+#include "io/dataset.h"
 #include "teacher/teacher.h"
 
 namespace gh {
@@ -115,14 +115,14 @@ struct RealPlan {
 RealPlan PlanReals(const MetricsOptions& o) {
   RealPlan plan;
   if (!o.data.empty()) {
-    const Dataset data = ReadDataset(o.data);
+    const io::Dataset data = io::ReadDataset(o.data);
     std::vector<size_t> order(data.entries.size());
     for (size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::mt19937_64 rng(123);
     std::shuffle(order.begin(), order.end(), rng);
     const size_t n = std::min<size_t>(order.size(), o.num_samples);
     for (size_t k = 0; k < n; ++k) {
-      const DatasetEntry& e = data.entries[order[k]];
+      const io::DatasetEntry& e = data.entries[order[k]];
       plan.image_paths.push_back(data.ImagePath(e));
       plan.cameras.push_back(FromLabel(e.label));
     }

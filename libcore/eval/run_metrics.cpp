@@ -10,7 +10,7 @@
 #include "base/fileio.h"
 #include "base/log.h"
 #include "base/rng.h"
-#include "base/runrecord.h"
+#include "io/runrecord.h"
 #include "eval/distribution_metrics.h"
 #include "eval/features.h"
 #include "eval/fidelity.h"
@@ -56,6 +56,14 @@ void CheckMetricList(const std::string& metrics) {
   }
 }
 
+void MetricsOptions::Check() const {
+  CheckMetricList(metrics);
+  GH_CHECK_OPTION(num_samples >= 2, "num_samples", "must be >= 2");
+  GH_CHECK_OPTION(eval_cameras >= 1, "eval_cameras", "must be >= 1");
+  GH_CHECK_OPTION(metric_res >= 16 && metric_res <= 1024, "metric_res", "must lie in [16, 1024]");
+  ParseSeedList(eval_seeds, "eval_seeds");
+}
+
 void RunMetrics(const MetricsOptions& o, HeadRenderer& renderer) {
   const fs::path run_dir = fs::path(renderer.snapshot()).parent_path();
   const auto names = SplitMetricList(o.metrics);
@@ -64,7 +72,7 @@ void RunMetrics(const MetricsOptions& o, HeadRenderer& renderer) {
   };
   Json base = Json::object();
   base["snapshot"] = fs::path(renderer.snapshot()).filename().string();
-  base["timestamp"] = NowUtcIso8601();
+  base["timestamp"] = io::NowUtcIso8601();
   if (wants("fid") || wants("fid_swap")) {
     LogHeading("Distribution metrics");
     Json line = base;

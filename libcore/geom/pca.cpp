@@ -7,6 +7,7 @@
 #include "base/fileio.h"
 #include "base/npy.h"
 
+#include "io/formats.h"
 namespace gh {
 namespace {
 
@@ -158,7 +159,7 @@ void WriteHairPca(const std::string& dir, const HairPca& pca) {
     files["uvs"] = "uvs.npy";
     files["face_uvs"] = "face_uvs.npy";
   }
-  Json manifest = MakeManifest(kHairPcaFormat, kHairPcaVersion);
+  Json manifest = io::MakeManifest(io::kHairPcaFormat);
   manifest["num_vertices"] = v;
   manifest["num_faces"] = pca.faces.rows();
   manifest["num_components"] = k;
@@ -189,7 +190,7 @@ void WriteHairPca(const std::string& dir, const HairPca& pca) {
 HairPca ReadHairPca(const std::string& dir) {
   const fs::path root(dir);
   const fs::path manifest_path = root / "pca.json";
-  const Json manifest = ReadManifest(manifest_path, kHairPcaFormat, 1, kHairPcaVersion);
+  const Json manifest = io::ReadManifest(manifest_path, io::kHairPcaFormat);
   HairPca pca;
   const int v = JsonGet<int>(manifest, "num_vertices", manifest_path);
   const int f = JsonGet<int>(manifest, "num_faces", manifest_path);

@@ -17,9 +17,6 @@
 
 namespace gh {
 
-constexpr const char* kHairPcaFormat = "3dgh.hair_pca";
-constexpr int kHairPcaVersion = 1;
-
 struct HairPca {
   Eigen::VectorXd mean;                      // 3V, vertex-major (x0 y0 z0 x1 ...)
   double sigma = 1.0;                        // world units, std of the centred data

@@ -29,9 +29,9 @@ std::vector<int> BatchEntries(uint64_t seed, long step, int batch, int num_entri
   return entries;
 }
 
-void LoadEntry(const Dataset& dataset, int index, int resolution, torch::Tensor* rgb,
+void LoadEntry(const io::Dataset& dataset, int index, int resolution, torch::Tensor* rgb,
                torch::Tensor* mask, torch::Tensor* seg) {
-  const DatasetEntry& entry = dataset.entries.at(index);
+  const io::DatasetEntry& entry = dataset.entries.at(index);
   const std::string image_path = dataset.ImagePath(entry);
   const std::string mask_path = dataset.MaskPath(entry);
   const std::string seg_path = dataset.SegPath(entry);
@@ -85,7 +85,7 @@ void LoadEntry(const Dataset& dataset, int index, int resolution, torch::Tensor*
   *seg = s.clone();
 }
 
-BatchLoader::BatchLoader(const Dataset& dataset, int resolution, int batch, uint64_t seed,
+BatchLoader::BatchLoader(const io::Dataset& dataset, int resolution, int batch, uint64_t seed,
                          long first_step, int threads, int prefetch, int slice_begin,
                          int slice_count, size_t cache_bytes)
     : dataset_(dataset),
@@ -149,7 +149,7 @@ TrainBatch BatchLoader::Assemble(long step) {
         ++cache_count_;
       }
     }
-    const DatasetEntry& entry = dataset_.entries[e];
+    const io::DatasetEntry& entry = dataset_.entries[e];
     const float* row = dataset_.latents.data() + static_cast<size_t>(entry.latent_row) * 512;
     z.push_back(torch::from_blob(const_cast<float*>(row), {512}, torch::kFloat).clone());
     labels.push_back(

@@ -10,7 +10,7 @@
 #include <thread>
 #include <vector>
 
-#include "teacher/dataset.h"
+#include "io/dataset.h"
 
 namespace gh::model {
 
@@ -27,7 +27,7 @@ struct TrainBatch {
 
 // Decodes entry `index` at `resolution` (the dataset resolution divided by an integer factor:
 // box filter for RGB and mask, the centre sample for labels). Throws InputError naming the file.
-void LoadEntry(const Dataset& dataset, int index, int resolution, torch::Tensor* rgb,
+void LoadEntry(const io::Dataset& dataset, int index, int resolution, torch::Tensor* rgb,
                torch::Tensor* mask, torch::Tensor* seg);
 
 // The dataset entries of step `step` (uniform with replacement).
@@ -41,7 +41,7 @@ class BatchLoader {
   // are drawn, so a data set of any size trains in bounded memory.
   // `batch` is the global batch; this loader yields its samples slice_begin .. + slice_count
   // (a data-parallel process's share; slice_count 0 = the whole batch).
-  BatchLoader(const Dataset& dataset, int resolution, int batch, uint64_t seed, long first_step,
+  BatchLoader(const io::Dataset& dataset, int resolution, int batch, uint64_t seed, long first_step,
               int threads, int prefetch, int slice_begin, int slice_count, size_t cache_bytes);
   ~BatchLoader();
   BatchLoader(const BatchLoader&) = delete;
@@ -53,7 +53,7 @@ class BatchLoader {
  private:
   void Work();
   TrainBatch Assemble(long step);
-  const Dataset& dataset_;
+  const io::Dataset& dataset_;
   int resolution_, batch_, prefetch_, slice_begin_, slice_count_;
   uint64_t seed_;
   std::mutex mutex_;

@@ -25,8 +25,8 @@ void TruncateJsonl(const fs::path& path, double kimg) {
   WriteTextAtomic(path, kept);
 }
 
-void CheckDatasetFiles(const Dataset& dataset) {
-  for (const DatasetEntry& e : dataset.entries) {
+void CheckDatasetFiles(const io::Dataset& dataset) {
+  for (const io::DatasetEntry& e : dataset.entries) {
     CheckImageHeader(dataset.ImagePath(e));
     if (dataset.has_masks) CheckImageHeader(dataset.MaskPath(e));
     if (dataset.has_segs) CheckImageHeader(dataset.SegPath(e));

@@ -3,7 +3,7 @@
 // resumed snapshot, and the up-front check of the data set's files.
 #include <filesystem>
 
-#include "teacher/dataset.h"
+#include "io/dataset.h"
 
 namespace gh::model {
 
@@ -13,6 +13,6 @@ void TruncateJsonl(const std::filesystem::path& path, double kimg);
 
 // A header check of every file of the data set, so that a corrupt image fails the run now and
 // names the file, not when it is first sampled hours in.
-void CheckDatasetFiles(const Dataset& dataset);
+void CheckDatasetFiles(const io::Dataset& dataset);
 
 }  // namespace gh::model

@@ -5,18 +5,16 @@
 #include "base/error.h"
 #include "model/snapshot_io.h"
 
+#include "io/formats.h"
 namespace gh::model {
 
 namespace {
-
-constexpr const char* kSnapshotFormat = "3dgh.snapshot";
-constexpr int kSnapshotVersion = 1;
 
 torch::serialize::InputArchive OpenSnapshot(const std::string& path) {
   torch::serialize::InputArchive archive = OpenCheckedArchive(path);
   c10::IValue format;
   if (!archive.try_read("format", format) || !format.isString() ||
-      format.toStringRef() != kSnapshotFormat) {
+      format.toStringRef() != io::kSnapshotFormat.name) {
     throw InputError(path, "not a 3dgh snapshot (format field missing or different)");
   }
   return archive;
@@ -69,8 +67,8 @@ TrainState ReadTraining(torch::serialize::InputArchive& archive, const TrainNetw
 void SaveSnapshot(const fs::path& path, const TrainNetworks& nets, const TrainState& st,
                   const Json& options) {
   torch::serialize::OutputArchive archive;
-  archive.write("format", torch::IValue(std::string(kSnapshotFormat)));
-  archive.write("version", torch::IValue(static_cast<int64_t>(kSnapshotVersion)));
+  archive.write("format", torch::IValue(std::string(io::kSnapshotFormat.name)));
+  archive.write("version", torch::IValue(static_cast<int64_t>(io::kSnapshotFormat.version)));
   archive.write("generator_config", torch::IValue(Json(nets.g->config()).dump()));
   archive.write("options", torch::IValue(options.dump()));
   archive.write("step", torch::IValue(static_cast<int64_t>(st.step)));

@@ -4,6 +4,7 @@
 #include "base/fileio.h"
 #include "base/rng.h"
 #include "geom/pca.h"
+#include "io/formats.h"
 #include "model/losses.h"
 
 namespace gh::model {
@@ -31,7 +32,7 @@ GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& o) {
 GeneratorAssets LoadGeneratorAssets(const std::string& templates_dir, const std::string& pca_dir,
                                     int texture_res) {
   RequireDir(templates_dir, "templates folder");
-  ReadManifest(fs::path(templates_dir) / "manifest.json", "3dgh.templates", 1, 1);
+  io::ReadManifest(fs::path(templates_dir) / "manifest.json", io::kTemplatesFormat);
   const TriMesh face = ReadMesh((fs::path(templates_dir) / "face.obj").string());
   const TriMesh hair = ReadMesh((fs::path(templates_dir) / "hair.obj").string());
   RequireDir(pca_dir, "hair PCA folder");

@@ -9,34 +9,6 @@
 
 namespace gh::model {
 
-// The fields of TrainOptions in two halves (nlohmann's PASTE takes at most 63 arguments); to_json
-// and from_json both read these lists, so a new field is added in one place.
-#define GH_TRAIN_OPTION_FIELDS_A                                                                   \
-  data, templates, pca, out, profile, deviations, resume, device, threads, seed, w_dim,            \
-      mapping_layers, mapping_lr_mult, texture_res, g_channel_base, g_channel_max, use_noise,      \
-      texture_bias, attention_tokens, attention_heads, face_offset_clamp_mm, hair_offset_clamp_mm, \
-      scale_cap_mm, scale_init_mm, scale_init_normal_ratio, image_res, d_channel_base,             \
-      d_channel_max, d_cmap_dim, d_mapping_layers, mbstd_group, batch, total_kimg, g_lr
-#define GH_TRAIN_OPTION_FIELDS_B                                                                 \
-  d_lr, adam_beta1, adam_beta2, r1_gamma, r1_interval, ema_kimg, ema_rampup, blur_init_sigma,    \
-      blur_fade_kimg, gpc_prob, gpc_ramp_kimg, face_drop_prob, adversarial, lambda_adv,          \
-      lambda_rgb, lambda_mask, lambda_seg, lambda_seg_mesh, lambda_pos, lambda_scale, lambda_uv, \
-      scale_min_mm, scale_max_mm, kimg_per_tick, snapshot_ticks, grid_seeds, grid_yaws,          \
-      eval_seeds, eval_cameras, baseline_subjects, loader_threads, prefetch_batches, data_cache_mb
-
-void to_json(Json& nlohmann_json_j, const TrainOptions& nlohmann_json_t) {
-  NLOHMANN_JSON_EXPAND(NLOHMANN_JSON_PASTE(NLOHMANN_JSON_TO, GH_TRAIN_OPTION_FIELDS_A))
-  NLOHMANN_JSON_EXPAND(NLOHMANN_JSON_PASTE(NLOHMANN_JSON_TO, GH_TRAIN_OPTION_FIELDS_B))
-}
-
-void from_json(const Json& nlohmann_json_j, TrainOptions& nlohmann_json_t) {
-  const TrainOptions nlohmann_json_default_obj;
-  NLOHMANN_JSON_EXPAND(
-      NLOHMANN_JSON_PASTE(NLOHMANN_JSON_FROM_WITH_DEFAULT, GH_TRAIN_OPTION_FIELDS_A))
-  NLOHMANN_JSON_EXPAND(
-      NLOHMANN_JSON_PASTE(NLOHMANN_JSON_FROM_WITH_DEFAULT, GH_TRAIN_OPTION_FIELDS_B))
-}
-
 void TrainOptions::Check() const {
   const Json all = *this;
   for (const auto& [key, value] : all.items()) {  // no option may be inf or nan

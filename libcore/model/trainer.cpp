@@ -6,7 +6,7 @@
 #include <cstdio>
 
 #include "base/error.h"
-#include "base/runrecord.h"
+#include "io/runrecord.h"
 #include "base/torch_device.h"
 #include "model/losses.h"
 #include "model/run_files.h"
@@ -112,7 +112,7 @@ void Trainer::AnnounceProcess() {
     // One line per process, before the others fall silent: who trains which slice.
     const int local = o_.batch / env_.world_size;
     LogInfo("rank %d of %d (local rank %d, host %s): images [%d, %d) of every batch of %d",
-            env_.rank, env_.world_size, env_.local_rank, HostName().c_str(), env_.rank * local,
+            env_.rank, env_.world_size, env_.local_rank, io::HostName().c_str(), env_.rank * local,
             (env_.rank + 1) * local, o_.batch);
   }
   if (!main_rank_) SetQuiet(true);
@@ -148,7 +148,7 @@ GeneratorAssets Trainer::CheckInputs() {
     LogInfo("--resume: %s holds no network-snapshot-*.pt yet, starting a fresh run",
             o_.out.c_str());
   }
-  dataset_ = ReadDataset(o_.data);
+  dataset_ = io::ReadDataset(o_.data);
   if (dataset_.entries.empty()) throw InputError(o_.data, "dataset has no images");
   CheckDatasetFiles(dataset_);
   if (main_rank_) RequireWritableDir(out_, "out");
@@ -170,7 +170,7 @@ void Trainer::OpenRunFolder() {
     WriteJsonAtomic(out_ / "training_options.json", Json(o_));
     Json record = o_;
     record["world_size"] = env_.world_size;
-    WriteRunRecord(out_, "train", record);
+    io::WriteRunRecord(out_, "train", record);
   }
   if (dp_->active()) {
     Log("data parallel: " + std::to_string(env_.world_size) + " processes, " +
@@ -428,7 +428,7 @@ Json Trainer::StatsLine(const Step& s, double secs) {
   line["data_cached_entries"] = loader_->CachedEntries();
   line["blur_sigma"] = s.blur_sigma;
   line["gpc_swap_prob"] = s.swap_p;
-  line["timestamp"] = NowUtcIso8601();
+  line["timestamp"] = io::NowUtcIso8601();
   return line;
 }
 

@@ -88,7 +88,7 @@ class Trainer {
   fs::path out_;
   std::string latest_;  // newest snapshot in out_ when the run started ("" if none)
   bool resume_ = false;
-  Dataset dataset_;
+  io::Dataset dataset_;
   std::unique_ptr<DataParallel> dp_;
   int local_batch_ = 0, slice_begin_ = 0;
   std::ofstream log_file_;

@@ -89,7 +89,7 @@ void RenderOptions::Check() const {
   GH_CHECK_OPTION(cfg >= -1.0 && cfg <= 3.0, "cfg", "must lie in [-1, 3]");
   ParseSeedList(seeds, "seeds");
   ParseNumberList(yaws, "yaws");
-  CheckMetricsOptions(*this);
+  MetricsOptionsOf(*this).Check();
 }
 
 void Render::Run(const RenderOptions& o) {

@@ -2,6 +2,7 @@
 
 #include <string>
 
+#include "base/camera.h"
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/image.h"

@@ -21,39 +21,6 @@ void WriteRaw(const fs::path& path, const std::string& bytes) {
   out << bytes;
 }
 
-TEST(Manifest, RoundTripKeepsDoublesExactly) {
-  test::TempDir dir;
-  Json m = MakeManifest("3dgh.test", 2);
-  m["value"] = 0.1 + 0.2;
-  m["tiny"] = 1.0e-300;
-  WriteJsonAtomic(dir / "m.json", m);
-  const Json back = ReadManifest(dir / "m.json", "3dgh.test", 1, 2);
-  EXPECT_EQ(back["value"].get<double>(), 0.1 + 0.2);
-  EXPECT_EQ(back["tiny"].get<double>(), 1.0e-300);
-  // No temporary files are left behind.
-  int files = 0;
-  for (auto& e : fs::directory_iterator(dir.path())) files += e.is_regular_file();
-  EXPECT_EQ(files, 1);
-}
-
-TEST(Manifest, RejectsCorruptWrongFormatAndWrongVersion) {
-  test::TempDir dir;
-  WriteRaw(dir / "corrupt.json", "{\"format\": \"3dgh.test\", \"version\": ");
-  WriteJsonAtomic(dir / "other.json", MakeManifest("3dgh.other", 1));
-  WriteJsonAtomic(dir / "future.json", MakeManifest("3dgh.test", 9));
-  WriteRaw(dir / "noversion.json", "{\"format\": \"3dgh.test\"}");
-  WriteRaw(dir / "overflow.json", "{\"format\": \"3dgh.test\", \"version\": 1e999}");
-  for (const char* name : {"corrupt.json", "other.json", "future.json", "noversion.json",
-                           "overflow.json", "missing.json"}) {
-    try {
-      ReadManifest(dir / name, "3dgh.test", 1, 2);
-      ADD_FAILURE() << name << " accepted";
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
-    }
-  }
-}
-
 TEST(WriteAtomic, FailureLeavesNoFileBehind) {
   test::TempDir dir;
   EXPECT_THROW(WriteAtomic(dir / "out.bin",

@@ -4,7 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "fixture.h"
-#include "teacher/dataset.h"
+#include "io/dataset.h"
 #include "test_util.h"
 
 namespace gh::model {
@@ -24,7 +24,7 @@ void ExpectSameBatch(const TrainBatch& a, const TrainBatch& b) {
 TEST(BatchLoader, CacheBudgetBoundsMemoryAndKeepsTheBatches) {
   test::TempDir dir;
   test::WriteTestInputs(dir.path(), 6, 2, 32);  // 12 entries
-  const Dataset dataset = ReadDataset((dir.path() / "data").string());
+  const io::Dataset dataset = io::ReadDataset((dir.path() / "data").string());
   ASSERT_EQ(dataset.entries.size(), 12u);
   const size_t entry_bytes = 32 * 32 * (3 * 4 + 4 + 1);  // RGB and mask floats, label bytes
   const size_t budget = 5 * entry_bytes;

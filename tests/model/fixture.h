@@ -13,7 +13,7 @@
 #include "base/mesh.h"
 #include "geom/pca.h"
 #include "model/train.h"
-#include "teacher/stages.h"
+#include "stages/teacher.h"
 
 namespace gh::test {
 
@@ -89,7 +89,7 @@ inline void WriteTestTemplates(const fs::path& dir, const TriMesh& face, const T
   fs::create_directories(dir);
   WriteMesh((dir / "face.obj").string(), face);
   WriteMesh((dir / "hair.obj").string(), hair);
-  WriteJsonAtomic(dir / "manifest.json", MakeManifest("3dgh.templates", 1));
+  WriteJsonAtomic(dir / "manifest.json", io::MakeManifest(io::kTemplatesFormat));
 }
 
 // templates/, pca/ and data/ (subjects x views at res) under root.
@@ -98,13 +98,13 @@ inline void WriteTestInputs(const fs::path& root, int subjects, int views, int r
   const TriMesh face = TestFaceTemplate(), hair = TestHairTemplate();
   WriteTestTemplates(root / "templates", face, hair);
   WriteHairPca((root / "pca").string(), TestHairPca(hair));
-  TeacherDatasetOptions t;
+  stages::TeacherOptions t;
   t.out = (root / "data").string();
   t.subjects = subjects;
   t.views = views;
   t.res = res;
   t.preview = false;
-  RunTeacherDataset(t);
+  stages::Teacher::Run(t);
 }
 
 // Options of a very small model on the test inputs.

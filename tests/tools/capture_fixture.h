@@ -55,7 +55,7 @@ inline void WriteCapture(const fs::path& dir, const TriMesh& hair, int size) {
     WriteLabelImage((dir / "seg" / (name + ".png")).string(), seg);
   }
   WriteKrt((dir / "cameras.krt").string(), krt);
-  Json manifest = MakeManifest("3dgh.capture", 1);
+  Json manifest = io::MakeManifest(io::kCaptureFormat);
   manifest["width"] = size;
   manifest["height"] = size;
   manifest["cameras"] = names;

@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "app/train.h"
+#include "stages/train.h"
 #include "base/fileio.h"
 #include "base/image.h"
 #include "model/fixture.h"
@@ -37,13 +37,13 @@ inline fs::path TrainTinyGenerator(const fs::path& root) {
   const TriMesh hair = Ellipsoid({0.0, 0.03, -0.02}, {0.215, 0.29, 0.265}, 24, 8, 0.4);
   WriteTestTemplates(root / "templates", face, hair);
   WriteHairPca((root / "pca").string(), TestHairPca(hair));
-  TeacherDatasetOptions t;
+  stages::TeacherOptions t;
   t.out = (root / "data").string();
   t.subjects = 2;
   t.views = 2;
   t.res = 32;
   t.preview = false;
-  RunTeacherDataset(t);
+  stages::Teacher::Run(t);
   model::TrainOptions o = TinyTrainOptions(root, (root / "run").string());
   o.texture_res = 32;
   o.scale_cap_mm = 30.0;  // the quick profile's, for 32^2 textures
@@ -51,7 +51,7 @@ inline fs::path TrainTinyGenerator(const fs::path& root) {
   o.total_kimg = 0.006;
   o.kimg_per_tick = 0.002;
   o.snapshot_ticks = 100;
-  model::RunTrain(o);
+  stages::Train::Run(o);
   return root / "run";
 }
 

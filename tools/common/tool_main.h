@@ -1,32 +1,53 @@
 #pragma once
-// The shared front of every tool: CLI11 parsing, an optional --config file (JSON or INI) whose
-// values replace defaults and are replaced by flags given on the command line, Options::Check(),
-// the call into libcore, and the mapping of errors to exit codes.
+// The shared front of every tool: the flags of a stage's options (from their one declaration, see
+// base/options.h), an optional --config file (JSON or INI) whose values replace defaults and are
+// replaced by flags given on the command line, Options::Check(), the stage's Run(), and the
+// mapping of errors to exit codes.
 //
-// Flags are named after the options' JSON fields: field `num_views` is flag `--num-views`.
+// A stage is a struct with `using Options`, `kName`, `kSummary` and `static void Run(const
+// Options&)` (libcore/stages/). A stage may also have `static std::string FindProfile(const
+// std::string& name)`: its options' `profile` then names a config file merged under --config.
 #include <CLI/CLI.hpp>
 #include <cstdio>
-#include <functional>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "base/config.h"
 #include "base/error.h"
-#include "base/log.h"
-#include "base/runrecord.h"
+#include "base/options.h"
+#include "io/runrecord.h"
 
 namespace gh::tool {
 
-inline std::string FlagFor(const std::string& field) {
-  std::string flag = "--" + field;
-  for (char& c : flag) {
-    if (c == '_') c = '-';
-  }
-  return flag;
+template <typename T>
+struct IsVector : std::false_type {};
+template <typename T>
+struct IsVector<std::vector<T>> : std::true_type {};
+
+// Adds one flag per option of `options` to `app`.
+template <typename Options>
+void AddOptionFlags(CLI::App* app, Options& options) {
+  options.VisitOptions([app](auto& field, const OptionInfo& info) {
+    using Field = std::decay_t<decltype(field)>;
+    const std::string flag = FlagFor(info.name);
+    std::string names = flag;
+    if (info.meta.alias) names = std::string(info.meta.alias) + "," + flag;
+    std::string help = info.help;
+    if (*info.meta.unit) help += std::string(" [") + info.meta.unit + "]";
+    if constexpr (std::is_same_v<Field, bool>) {
+      help += field ? " (on; --no-" + flag.substr(2) + " turns it off)" : " (off)";
+      app->add_flag(names + ",!--no-" + flag.substr(2), field, help);
+    } else if constexpr (IsVector<Field>::value) {
+      app->add_option(names, field, help)->expected(1, -1)->capture_default_str();
+    } else {
+      app->add_option(names, field, help)->capture_default_str();
+    }
+  });
 }
 
-// A stage (the whole tool, or one subcommand) with its options struct.
+// A stage (the whole tool, or one subcommand) with its options.
 class StageBase {
  public:
   virtual ~StageBase() = default;
@@ -35,32 +56,44 @@ class StageBase {
   CLI::App* app = nullptr;
 };
 
-template <typename Options>
+template <typename S, typename = void>
+struct HasProfiles : std::false_type {};
+template <typename S>
+struct HasProfiles<S, std::void_t<decltype(S::FindProfile(std::string()))>> : std::true_type {};
+
+template <typename S>
 class Stage : public StageBase {
  public:
-  using RunFn = std::function<void(const Options&)>;
-  Stage(CLI::App* a, RunFn run) : run_(std::move(run)) { app = a; }
-  Options options;
+  using Options = typename S::Options;
+  explicit Stage(CLI::App* a) {
+    app = a;
+    AddOptionFlags(app, options);
+  }
 
   void Finalise(const std::string& config_path) override {
-    if (!config_path.empty()) {
-      Json config = ReadConfigFile(config_path);
-      Json current = options;
+    Json current = options;
+    std::vector<std::string> files;
+    if constexpr (HasProfiles<S>::value) {
+      if (!options.profile.empty()) files.push_back(S::FindProfile(options.profile));
+    }
+    if (!config_path.empty()) files.push_back(config_path);
+    for (const std::string& path : files) {
+      const Json config = ReadConfigFile(path);
       Json filtered = Json::object();
       for (auto it = config.begin(); it != config.end(); ++it) {
         const CLI::Option* opt = app->get_option_no_throw(FlagFor(it.key()));
         if (opt && opt->count() > 0) continue;  // the command line wins
         filtered[it.key()] = it.value();
       }
-      MergeConfig(current, filtered, config_path);
-      options = current.get<Options>();
+      MergeConfig(current, filtered, path);
     }
+    options = current.get<Options>();
     options.Check();
   }
-  void Run() override { run_(options); }
+  void Run() override { S::Run(options); }
 
  private:
-  RunFn run_;
+  Options options;
 };
 
 // LibTorch's errors append a C++ backtrace ("Exception raised from ... frame #0 ..."): one line
@@ -70,14 +103,35 @@ inline std::string WithoutBacktrace(const std::string& what) {
   return cut == std::string::npos ? what : what.substr(0, cut);
 }
 
+// Runs `call` and maps what it throws to the tools' exit codes, printing one line.
+template <typename Call>
+int Guarded(Call&& call) {
+  const auto fail = [](const char* prefix, const std::exception& e, int code) {
+    std::fprintf(stderr, "%s: %s\n", prefix, WithoutBacktrace(e.what()).c_str());
+    return code;
+  };
+  try {
+    call();
+  } catch (const StoppedError& e) {
+    return fail("stopped", e, kExitStopped);
+  } catch (const OptionError& e) {
+    return fail("error", e, kExitUsage);
+  } catch (const InputError& e) {
+    return fail("error", e, kExitBadInput);
+  } catch (const std::exception& e) {
+    return fail("error", e, kExitFailure);
+  }
+  return kExitOk;
+}
+
 // Parses argv, finds the stage that was selected, runs it. Returns the process exit code.
-inline int Main(CLI::App& app, std::vector<std::unique_ptr<StageBase>>& stages, int argc,
-                char** argv) {
-  SetCommandLine(argc, argv);
+inline int RunStages(CLI::App& app, std::vector<std::unique_ptr<StageBase>>& stages, int argc,
+                     char** argv) {
+  io::SetCommandLine(argc, argv);
   std::string config_path;
   app.add_option("--config", config_path,
                  "config file (JSON object or INI key = value) with option values; flags win");
-  app.set_version_flag("--version", std::string(Version()));
+  app.set_version_flag("--version", std::string(io::Version()));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -91,50 +145,36 @@ inline int Main(CLI::App& app, std::vector<std::unique_ptr<StageBase>>& stages, 
     std::fprintf(stderr, "%s: no subcommand given\n%s", app.get_name().c_str(), app.help().c_str());
     return kExitUsage;
   }
+  // A config file or profile that cannot be merged is a usage error, unless it cannot be read.
   try {
     selected->Finalise(config_path);
-  } catch (const OptionError& e) {
-    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
-    return kExitUsage;
-  } catch (const InputError& e) {
-    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
-    return kExitBadInput;
-  } catch (const Error& e) {
-    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
-    return kExitUsage;
-  }
-  try {
-    selected->Run();
-  } catch (const StoppedError& e) {
-    std::fprintf(stderr, "stopped: %s\n", e.what());
-    return kExitStopped;
-  } catch (const OptionError& e) {
-    std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
-    return kExitUsage;
   } catch (const InputError& e) {
     std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
     return kExitBadInput;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", WithoutBacktrace(e.what()).c_str());
-    return kExitFailure;
+    return kExitUsage;
   }
-  return kExitOk;
+  return Guarded([&] { selected->Run(); });
 }
 
-template <typename Options>
-Stage<Options>* AddStage(CLI::App* app, std::vector<std::unique_ptr<StageBase>>& stages,
-                         typename Stage<Options>::RunFn run) {
-  auto stage = std::make_unique<Stage<Options>>(app, std::move(run));
-  auto* raw = stage.get();
-  stages.push_back(std::move(stage));
-  return raw;
+// The whole tool is one stage: `tool --flag ...`.
+template <typename S>
+int Main(int argc, char** argv) {
+  CLI::App app{S::kSummary, S::kName};
+  std::vector<std::unique_ptr<StageBase>> stages;
+  stages.push_back(std::make_unique<Stage<S>>(&app));
+  return RunStages(app, stages, argc, argv);
 }
 
-// A stage that is not built yet: prints a clear message and exits 2.
-inline int NotAvailable(const char* tool, const char* issue) {
-  std::fprintf(stderr, "%s: not available yet (%s). See README.md for the stages built so far.\n",
-               tool, issue);
-  return kExitUsage;
+// A tool of several stages, one subcommand each: `tool <stage> --flag ...`.
+template <typename... S>
+int MainWithSubcommands(const char* name, const char* summary, int argc, char** argv) {
+  CLI::App app{summary, name};
+  app.require_subcommand(1);
+  std::vector<std::unique_ptr<StageBase>> stages;
+  (stages.push_back(std::make_unique<Stage<S>>(app.add_subcommand(S::kName, S::kSummary))), ...);
+  return RunStages(app, stages, argc, argv);
 }
 
 }  // namespace gh::tool

@@ -1,4 +1,4 @@
-#include "app/train.h"
+#include "stages/train.h"
 
 #include <memory>
 
@@ -7,13 +7,15 @@
 #include "eval/fidelity.h"
 #include "model/head_renderer.h"
 
-namespace gh::model {
-
+namespace gh::stages {
 namespace {
+
+using model::Generator;
+using model::TrainOptions;
 
 // The fidelity of the EMA generator on the options' held-out subjects at each snapshot. The
 // teacher's renders are made at the first snapshot and kept.
-SnapshotEvaluation HeldOutFidelity(const TrainOptions& o) {
+model::SnapshotEvaluation HeldOutFidelity(const TrainOptions& o) {
   auto evaluation = std::make_shared<std::unique_ptr<FidelityEvaluation>>();
   return [o, evaluation](Generator& g_ema, const torch::Device& device) {
     if (!*evaluation) {
@@ -39,13 +41,13 @@ SnapshotEvaluation HeldOutFidelity(const TrainOptions& o) {
 
 }  // namespace
 
-TrainSummary RunTrain(const TrainOptions& o) {
-  return RunTrain(o, DistributedEnvFromEnvironment());
+model::TrainSummary Train::Run(const TrainOptions& o) {
+  return Run(o, model::DistributedEnvFromEnvironment());
 }
 
-TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
+model::TrainSummary Train::Run(const TrainOptions& o, const model::DistributedEnv& env) {
   const bool evaluate = env.rank == 0 && !o.eval_seeds.empty() && o.eval_cameras > 0;
-  return Train(o, env, evaluate ? HeldOutFidelity(o) : SnapshotEvaluation());
+  return model::Train(o, env, evaluate ? HeldOutFidelity(o) : model::SnapshotEvaluation());
 }
 
-}  // namespace gh::model
+}  // namespace gh::stages

@@ -5,8 +5,9 @@
 #include <filesystem>
 #include <fstream>
 
-#include "app/stages.h"
-#include "app/train.h"
+#include "stages/render.h"
+#include "stages/swap.h"
+#include "stages/train.h"
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/image.h"
@@ -35,7 +36,7 @@ class AppTest : public ::testing::Test {
     o.total_kimg = 0.006;  // three steps of batch 2
     o.kimg_per_tick = 0.002;
     o.snapshot_ticks = 100;
-    model::RunTrain(o);
+    stages::Train::Run(o);
     snapshot_ = new std::string(model::FindLatestSnapshot((*root_ / "run").string()));
   }
   static void TearDownTestSuite() {
@@ -43,9 +44,9 @@ class AppTest : public ::testing::Test {
     delete root_;
     delete snapshot_;
   }
-  static RenderOptions Render(const fs::path& out, const std::string& seeds = "3,5",
+  static stages::RenderOptions Render(const fs::path& out, const std::string& seeds = "3,5",
                               const std::string& yaws = "0,180") {
-    RenderOptions o;
+    stages::RenderOptions o;
     o.network = (*root_ / "run").string();
     o.seeds = seeds;
     o.yaws = yaws;
@@ -63,11 +64,11 @@ std::string* AppTest::snapshot_ = nullptr;
 TEST_F(AppTest, RenderWritesEveryOutputWithTheRightSizesAndRanges) {
   ASSERT_FALSE(snapshot_->empty());
   test::TempDir dir;
-  RenderOptions o = Render(dir.path());
+  stages::RenderOptions o = Render(dir.path());
   o.ply = true;
   o.mesh = true;
   o.turntable = 3;
-  RunRender(o);
+  stages::Render::Run(o);
   for (const char* seed : {"seed0003", "seed0005"}) {
     const fs::path s = dir.path() / seed;
     for (const char* yaw : {"yaw+000", "yaw+180"}) {
@@ -115,9 +116,9 @@ TEST_F(AppTest, RenderWritesEveryOutputWithTheRightSizesAndRanges) {
 
 TEST_F(AppTest, ExportedPlyRendersBackToTheSameImage) {
   test::TempDir dir;
-  RenderOptions o = Render(dir.path(), "3", "30");
+  stages::RenderOptions o = Render(dir.path(), "3", "30");
   o.ply = true;
-  RunRender(o);
+  stages::Render::Run(o);
   const GaussianCloud cloud = ReadGaussianPly((dir.path() / "seed0003/gaussians_all.ply").string());
   const int64_t n = static_cast<int64_t>(cloud.size());
   auto t = [&](const std::vector<float>& v, std::vector<int64_t> shape) {
@@ -146,11 +147,11 @@ TEST_F(AppTest, ExportedPlyRendersBackToTheSameImage) {
 
 TEST_F(AppTest, SwapWithTheSameSeedEqualsRenderAndCfgChangesOnlyTheHair) {
   test::TempDir dir;
-  RenderOptions r = Render(dir / "render");
+  stages::RenderOptions r = Render(dir / "render");
   r.seeds = "4";
   r.yaws = "0";
-  RunRender(r);
-  SwapOptions s;
+  stages::Render::Run(r);
+  stages::SwapOptions s;
   s.network = r.network;
   s.face_seed = 4;
   s.hair_seed = 4;
@@ -159,7 +160,7 @@ TEST_F(AppTest, SwapWithTheSameSeedEqualsRenderAndCfgChangesOnlyTheHair) {
   s.res = 40;
   s.threads = 1;
   s.out = (dir / "swap").string();
-  RunSwap(s);
+  stages::Swap::Run(s);
   const Image a = ReadImage((dir / "render/seed0004/yaw+000_rgb.png").string());
   const Image b = ReadImage((dir / "swap/face0004_hair0004/swap_cfg1.00_yaw+000_rgb.png").string());
   EXPECT_EQ(a.data, b.data);
@@ -192,7 +193,7 @@ TEST_F(AppTest, SwapWithTheSameSeedEqualsRenderAndCfgChangesOnlyTheHair) {
 TEST_F(AppTest, SwapBatchInterpolationAndCfgOutputs) {
   test::TempDir dir;
   std::ofstream(dir / "pairs.txt") << "# face hair\n1 2\n2 1\n";
-  SwapOptions s;
+  stages::SwapOptions s;
   s.network = *snapshot_;
   s.pairs = (dir / "pairs.txt").string();
   s.cfg = "0,1";
@@ -204,7 +205,7 @@ TEST_F(AppTest, SwapBatchInterpolationAndCfgOutputs) {
   s.ply = true;
   s.out = (dir / "out").string();
   s.Check();
-  RunSwap(s);
+  stages::Swap::Run(s);
   for (const char* pair : {"face0001_hair0002", "face0002_hair0001"}) {
     const fs::path p = dir / "out" / pair;
     EXPECT_TRUE(fs::exists(p / "swap_cfg0.00_yaw+090_rgb.png")) << pair;
@@ -217,12 +218,12 @@ TEST_F(AppTest, SwapBatchInterpolationAndCfgOutputs) {
   }
   std::ofstream(dir / "bad.txt") << "1 x\n";
   s.pairs = (dir / "bad.txt").string();
-  EXPECT_THROW(RunSwap(s), InputError);
+  EXPECT_THROW(stages::Swap::Run(s), InputError);
 }
 
 TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
   test::TempDir dir;
-  RenderOptions o = Render(dir.path(), "0", "0");
+  stages::RenderOptions o = Render(dir.path(), "0", "0");
   o.normals = false;
   o.metrics = "fid,fid_swap,fidelity,id";
   o.num_samples = 12;
@@ -230,7 +231,7 @@ TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
   o.eval_cameras = 2;
   o.metric_res = 32;
   o.data = (*root_ / "data").string();
-  RunRender(o);
+  stages::Render::Run(o);
   const fs::path run = *root_ / "run";
   const std::string fd_text = ReadText(run / "metric-fd_builtin.jsonl");
   const Json fd = Json::parse(fd_text.substr(0, fd_text.find('\n')));
@@ -292,7 +293,7 @@ TEST_F(AppTest, TrainAndRenderMeasureFidelityAlike) {
   t.eval_seeds = "100-101";
   t.eval_cameras = 2;
   t.baseline_subjects = 2;
-  const model::TrainSummary s = model::RunTrain(t);
+  const model::TrainSummary s = stages::Train::Run(t);
   ASSERT_EQ(s.final_metrics.at("metric"), "fidelity");
   EXPECT_EQ(s.final_metrics.at("num_views"), 4);
   const Json& trained = s.final_metrics.at("results");
@@ -300,14 +301,14 @@ TEST_F(AppTest, TrainAndRenderMeasureFidelityAlike) {
                           "swap_hair_change", "swap_face_change"}) {
     EXPECT_TRUE(trained.contains(key)) << key;
   }
-  RenderOptions o = Render(dir.path() / "render", "0", "0");
+  stages::RenderOptions o = Render(dir.path() / "render", "0", "0");
   o.network = s.last_snapshot;
   o.normals = false;
   o.metrics = "fidelity";
   o.eval_seeds = t.eval_seeds;
   o.eval_cameras = t.eval_cameras;
   o.metric_res = t.image_res;
-  RunRender(o);
+  stages::Render::Run(o);
   const std::string text = ReadText(dir.path() / "run" / "metric-fidelity.jsonl");
   const std::string last = text.substr(text.rfind('\n', text.size() - 2) + 1);
   const Json rendered = Json::parse(last).at("results");
@@ -355,7 +356,7 @@ TEST_F(AppTest, DistributionMetricsMemoryDoesNotGrowWithTheSampleCount) {
   fs::copy_file(data / "latents.npy", many / "latents.npy");
 
   auto peak_growth_mb = [&](int samples, Json* line) {
-    RenderOptions o = Render(dir / "out");
+    stages::RenderOptions o = Render(dir / "out");
     o.seeds = "0";
     o.yaws = "0";
     o.normals = false;
@@ -365,7 +366,7 @@ TEST_F(AppTest, DistributionMetricsMemoryDoesNotGrowWithTheSampleCount) {
     o.metric_res = 64;
     EXPECT_TRUE(ResetPeakRss());
     const double before = PeakRssMb();  // the resident memory now
-    RunRender(o);
+    stages::Render::Run(o);
     const std::string text = ReadText(*root_ / "run" / "metric-fd_builtin.jsonl");
     const std::string last = text.substr(text.rfind('\n', text.size() - 2) + 1);
     *line = Json::parse(last);
@@ -383,7 +384,7 @@ TEST_F(AppTest, DistributionMetricsMemoryDoesNotGrowWithTheSampleCount) {
 }
 
 TEST_F(AppTest, BadSnapshotsAndSeedListsAreRefused) {
-  RenderOptions o = Render(fs::temp_directory_path());
+  stages::RenderOptions o = Render(fs::temp_directory_path());
   o.seeds = "3-1";
   try {
     o.Check();
@@ -397,7 +398,7 @@ TEST_F(AppTest, BadSnapshotsAndSeedListsAreRefused) {
   o = Render(fs::temp_directory_path());
   o.network = "/nonexistent/snap.pt";
   try {
-    RunRender(o);
+    stages::Render::Run(o);
     FAIL();
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/snap.pt"), std::string::npos);
@@ -405,15 +406,15 @@ TEST_F(AppTest, BadSnapshotsAndSeedListsAreRefused) {
   test::TempDir dir;
   std::ofstream(dir / "junk.pt") << "not a snapshot";
   o.network = (dir / "junk.pt").string();
-  EXPECT_THROW(RunRender(o), Error);
+  EXPECT_THROW(stages::Render::Run(o), Error);
   o.network = dir.path().string();  // a folder without snapshots
-  EXPECT_THROW(RunRender(o), InputError);
+  EXPECT_THROW(stages::Render::Run(o), InputError);
   o = Render(fs::temp_directory_path());
   o.device = "cuda:x";
-  EXPECT_THROW(RunRender(o), OptionError);
+  EXPECT_THROW(stages::Render::Run(o), OptionError);
   if (!test::CudaSkipReason().empty()) {
     o.device = "cuda";
-    EXPECT_THROW(RunRender(o), OptionError);  // no CUDA kernels or device: says so
+    EXPECT_THROW(stages::Render::Run(o), OptionError);  // no CUDA kernels or device: says so
   }
 }
 

@@ -5,8 +5,9 @@
 
 #include <filesystem>
 
-#include "app/stages.h"
-#include "app/train.h"
+#include "stages/render.h"
+#include "stages/swap.h"
+#include "stages/train.h"
 #include "base/camera.h"
 #include "cuda_skip.h"
 #include "model/fixture.h"
@@ -37,7 +38,7 @@ TEST(CudaApp, SnapshotRendersTheSameOnBothDevices) {
     o.total_kimg = 0.006;  // three steps of batch 2
     o.kimg_per_tick = 0.002;
     o.snapshot_ticks = 100;
-    model::RunTrain(o);
+    stages::Train::Run(o);
     const std::string snapshot = model::FindLatestSnapshot(o.out);
     ASSERT_FALSE(snapshot.empty());
     HeadRenderer cpu(snapshot, "cpu", 2), gpu(snapshot, "cuda", 2);
@@ -71,18 +72,18 @@ TEST(CudaApp, RenderToolOptionsAcceptCuda) {
   t.device = "cuda:0";
   t.total_kimg = 0.004;
   t.kimg_per_tick = 0.002;
-  model::RunTrain(t);
-  RenderOptions o;
+  stages::Train::Run(t);
+  stages::RenderOptions o;
   o.network = (dir / "run").string();
   o.seeds = "3";
   o.yaws = "0";
   o.res = 40;
   o.out = (dir / "out").string();
   o.device = "cuda";
-  RunRender(o);
+  stages::Render::Run(o);
   EXPECT_TRUE(fs::exists(dir / "out" / "seed0003" / "yaw+000_rgb.png"));
   o.device = "cuda:99";
-  EXPECT_THROW(RunRender(o), OptionError);
+  EXPECT_THROW(stages::Render::Run(o), OptionError);
 }
 
 }  // namespace
