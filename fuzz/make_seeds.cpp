@@ -1,5 +1,6 @@
 // Writes the seed corpora of the fuzz targets: small valid files made by our own writers, one
 // folder per target under argv[1].
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -10,6 +11,7 @@
 #include "base/npy.h"
 #include "splat/ply.h"
 #include "teacher/dataset.h"
+#include "tiny_inputs.h"
 
 int main(int argc, char** argv) {
   if (argc != 2) return 2;
@@ -64,5 +66,19 @@ int main(int argc, char** argv) {
   entries[1].image = "images/000001.png";
   entries[1].label = gh::ToLabel(gh::OrbitCamera(90.0, 10.0));
   gh::WriteJsonAtomic(dir("dataset_json") / "dataset.json", gh::Eg3dLabelsJson(entries));
+  // The model targets' inputs start with a byte that says what the rest is (model_fuzz.cpp).
+  auto seed = [&](const char* target, const std::string& name, char head, const std::string& body) {
+    std::ofstream(dir(target) / name, std::ios::binary) << head << body;
+  };
+  const gh::fs::path pca = root / "pca_folder";
+  gh::WriteHairPca(pca.string(), gh::fuzz::TinyPca());
+  for (size_t i = 0; i < gh::fuzz::kPcaFolderFiles.size(); ++i) {
+    const std::string& name = gh::fuzz::kPcaFolderFiles[i];
+    seed("pca", name, static_cast<char>(i), gh::ReadText(pca / name));
+  }
+  const gh::fs::path snapshot = root / "snapshot.pt";
+  gh::fuzz::WriteTinySnapshot(snapshot.string());
+  seed("snapshot", "as_is.pt", 0, gh::ReadText(snapshot));
+  seed("snapshot", "crc_fixed.pt", 1, gh::ReadText(snapshot));
   return 0;
 }

@@ -28,6 +28,8 @@ gh_test(teacher)
 gh_test(splat TORCH)
 gh_test(geom TORCH)
 gh_test(model TORCH)
+# train_faults_test.cpp runs the train tool (a NaN loss, kills at its renames).
+add_dependencies(test_model train)
 gh_test(eval TORCH)
 gh_test(app TORCH)
 

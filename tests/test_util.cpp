@@ -68,4 +68,19 @@ int RunCommand(const std::string& command, std::string* output) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+std::string PatchPngSize(std::string png, uint32_t width, uint32_t height) {
+  auto put = [&](size_t at, uint32_t x) {
+    for (int i = 0; i < 4; ++i) png[at + i] = static_cast<char>(x >> (24 - 8 * i));
+  };
+  put(16, width);
+  put(20, height);
+  uint32_t crc = 0xffffffffu;
+  for (size_t i = 12; i < 29; ++i) {  // chunk type and data
+    crc ^= static_cast<uint8_t>(png[i]);
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  put(29, crc ^ 0xffffffffu);
+  return png;
+}
+
 }  // namespace gh::test

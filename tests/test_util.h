@@ -2,6 +2,7 @@
 // Helpers shared by the tests: fresh temporary folders, running tools.
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
@@ -42,5 +43,8 @@ int CountTempFiles(const std::filesystem::path& dir);
 
 // Runs a shell command, returns its exit status; stdout+stderr go to *output when given.
 int RunCommand(const std::string& command, std::string* output = nullptr);
+
+// A PNG file's bytes with the width and height of its IHDR chunk replaced (and its CRC fixed).
+std::string PatchPngSize(std::string png, uint32_t width, uint32_t height);
 
 }  // namespace gh::test

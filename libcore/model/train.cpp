@@ -18,6 +18,7 @@
 #include "base/rng.h"
 #include "base/runrecord.h"
 #include "base/stop_signal.h"
+#include "base/test_fault.h"
 #include "base/torch_device.h"
 #include "geom/pca.h"
 #include "model/data.h"
@@ -875,6 +876,7 @@ TrainSummary RunTrain(const TrainOptions& o, const DistributedEnv& env) {
       g_loss = g_loss + weights.at(name) * value;
       sums["G/" + name] += value.item<double>();
     }
+    if (TestFaultAt(kTestFaultNanLossAtStep, st.step)) g_loss = g_loss * std::nan("");  // tests
     const double g_total = g_loss.item<double>();
     if (!std::isfinite(g_total)) Diverged(st.step, "the G loss", summary.last_snapshot);
     sums["G/total"] += g_total;

@@ -113,31 +113,15 @@ TEST(MeshReader, ReadsAsciiAndBigEndianPly) {
   }
 }
 
-// Replaces the width and height of a PNG's IHDR chunk and fixes its CRC.
-std::string PatchPngSize(std::string png, uint32_t width, uint32_t height) {
-  auto put = [&](size_t at, uint32_t x) {
-    for (int i = 0; i < 4; ++i) png[at + i] = static_cast<char>(x >> (24 - 8 * i));
-  };
-  put(16, width);
-  put(20, height);
-  uint32_t crc = 0xffffffffu;
-  for (size_t i = 12; i < 29; ++i) {  // chunk type and data
-    crc ^= static_cast<uint8_t>(png[i]);
-    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
-  }
-  put(29, crc ^ 0xffffffffu);
-  return png;
-}
-
 TEST(HeaderLimits, HugeImageNpyAndShapeDigitsAreInputErrors) {
   test::TempDir dir;
   WriteLabelImage((dir / "small.png").string(), LabelImage(8, 8, 1));
   const std::string png = ReadRaw(dir / "small.png");
-  WriteRaw(dir / "huge.png", PatchPngSize(png, 100000, 100000));
+  WriteRaw(dir / "huge.png", test::PatchPngSize(png, 100000, 100000));
   ExpectRefused(dir / "huge.png", "claims", [&] { ReadImage((dir / "huge.png").string()); });
   ExpectRefused(dir / "huge.png", "claims", [&] { CheckImageHeader((dir / "huge.png").string()); });
   // Large enough for the limits, not for a 150-byte file.
-  WriteRaw(dir / "big.png", PatchPngSize(png, 8000, 8000));
+  WriteRaw(dir / "big.png", test::PatchPngSize(png, 8000, 8000));
   ExpectRefused(dir / "big.png", "too many", [&] { ReadLabelImage((dir / "big.png").string()); });
   CheckImageHeader((dir / "small.png").string());
 

@@ -1,0 +1,214 @@
+// The train executable under faults (issue 22): a run whose loss turns NaN stops with a clear error
+// and keeps its last good snapshot; a run killed at each of its renames resumes to the weights of
+// an unbroken run, and nothing temporary is read or left behind.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "base/error.h"
+#include "base/npy.h"
+#include "base/test_fault.h"
+#include "fixture.h"
+#include "model/snapshot_io.h"
+#include "model/train.h"
+#include "test_util.h"
+
+namespace gh::model {
+namespace {
+
+bool Has(const std::string& text, const std::string& part) {
+  return text.find(part) != std::string::npos;
+}
+
+int64_t SnapshotStep(const std::string& snapshot) {
+  torch::serialize::InputArchive archive = OpenCheckedArchive(snapshot);
+  c10::IValue step;
+  if (!archive.try_read("step", step) || !step.isInt()) return -1;
+  return step.toInt();
+}
+
+// The EMA generators of two snapshots have the same parameters, bit for bit.
+void ExpectSameGenerator(const std::string& a, const std::string& b) {
+  Generator ga = LoadGenerator(a), gb = LoadGenerator(b);
+  auto pa = ga->named_parameters();
+  for (auto& p : gb->named_parameters())
+    EXPECT_TRUE(torch::equal(p.value(), pa[p.key()])) << p.key() << " differs";
+}
+
+std::string ReadBytes(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+void WriteBytes(const fs::path& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+// Every tick of stats.jsonl once, in order, 1 to `ticks`.
+void ExpectTicks(const fs::path& run, int ticks) {
+  const auto lines = test::ReadStats(run / "stats.jsonl");
+  ASSERT_EQ(lines.size(), static_cast<size_t>(ticks));
+  for (int i = 0; i < ticks; ++i) EXPECT_EQ(lines[i]["tick"].get<int>(), i + 1);
+}
+
+class TrainToolFaults : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir();
+    test::WriteTestInputs(dir_->path() / "in", 2, 2, 32);
+    std::string out;
+    unbroken_rc_ = test::RunCommand(TrainCommand("unbroken"), &out);
+    unbroken_log_ = out;
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  void SetUp() override { ASSERT_EQ(unbroken_rc_, 0) << unbroken_log_; }
+
+  static fs::path Run(const std::string& name) { return dir_->path() / name; }
+  // The train tool on the tiny model in run folder `name` (its options as a --config file): 6
+  // steps of 2 images, a tick per step, a snapshot every 2 ticks (after steps 2, 4 and 6).
+  static std::string TrainCommand(const std::string& name, const fs::path& out = {}) {
+    TrainOptions o = test::TinyTrainOptions(dir_->path() / "in",
+                                            out.empty() ? Run(name).string() : out.string());
+    o.total_kimg = 0.012;
+    o.kimg_per_tick = 0.002;
+    o.snapshot_ticks = 2;
+    const fs::path config = dir_->path() / (name + ".json");
+    WriteJsonAtomic(config, Json(o));
+    return std::string(GH_BINARY_DIR) + "/tools/train --config " + config.string();
+  }
+  static std::string Unbroken() { return FindLatestSnapshot(Run("unbroken").string()); }
+
+  static test::TempDir* dir_;
+  static int unbroken_rc_;
+  static std::string unbroken_log_;
+};
+test::TempDir* TrainToolFaults::dir_ = nullptr;
+int TrainToolFaults::unbroken_rc_ = -1;
+std::string TrainToolFaults::unbroken_log_;
+
+// A NaN G loss at step 3 (by the test-only fault hook): exit 1 naming the step, the loss and the
+// snapshot of step 2, which is still the newest, whole and loadable; no broken or temporary file.
+// --resume from it ends with the unbroken run's weights.
+TEST_F(TrainToolFaults, NanLossStopsNamingTheStepAndKeepsTheLastGoodSnapshot) {
+  const std::string train = TrainCommand("nan");
+  std::string out;
+  const int rc = test::RunCommand(std::string(kTestFaultNanLossAtStep) + "=3 " + train, &out);
+  EXPECT_EQ(rc, kExitFailure) << out;
+  const std::string snapshot = FindLatestSnapshot(Run("nan").string());
+  ASSERT_FALSE(snapshot.empty()) << out;
+  EXPECT_TRUE(Has(out, "training diverged at step 3: the G loss is not finite")) << out;
+  EXPECT_TRUE(Has(out, "the newest snapshot is " + snapshot)) << out;
+  EXPECT_FALSE(Has(out, "frame #")) << out;
+  EXPECT_EQ(SnapshotStep(snapshot), 2);
+  Generator g = LoadGenerator(snapshot);
+  EXPECT_TRUE(AllFinite(*g));
+  EXPECT_EQ(test::CountTempFiles(Run("nan")), 0);
+  ExpectTicks(Run("nan"), 3);  // ticks of steps 1 to 3; step 4 never ended
+  ASSERT_EQ(test::RunCommand(train + " --resume", &out), 0) << out;
+  EXPECT_TRUE(Has(out, "resumed from " + snapshot + " at step 2")) << out;
+  EXPECT_EQ(SnapshotStep(FindLatestSnapshot(Run("nan").string())), 6);
+  ExpectSameGenerator(Unbroken(), FindLatestSnapshot(Run("nan").string()));
+  ExpectTicks(Run("nan"), 6);
+}
+
+// Killed (SIGKILL) at its n-th rename for every n: what is in the run folder is whole (a snapshot
+// loads, the temporary of the killed rename is not taken for one), and `--resume` ends with the
+// unbroken run's weights, every tick once and no temporary left.
+TEST_F(TrainToolFaults, KilledAtEveryRenameResumesToTheUnbrokenWeights) {
+  if (test::RunCommand("strace -V") != 0) GTEST_SKIP() << "strace is not installed";
+  const fs::path run = Run("kill");
+  int killed = 0;
+  for (int n = 1; n < 60; ++n) {
+    fs::remove_all(run);
+    const std::string train = TrainCommand("kill");
+    std::string out;
+    const int rc = test::RunCommand(
+        "strace -f --seccomp-bpf -o /dev/null -e trace=rename,renameat,renameat2 -e "
+        "inject=rename,renameat,renameat2:signal=KILL:when=" +
+            std::to_string(n) + " " + train,
+        &out);
+    if (rc == 0) break;
+    ++killed;
+    SCOPED_TRACE("killed at rename " + std::to_string(n));
+    const std::string snapshot = FindLatestSnapshot(run.string());
+    if (!snapshot.empty()) EXPECT_NO_THROW(LoadGenerator(snapshot));
+    ASSERT_EQ(test::RunCommand(train + " --resume", &out), 0) << out;
+    EXPECT_EQ(test::CountTempFiles(run), 0);
+    ExpectTicks(run, 6);
+    ExpectSameGenerator(Unbroken(), FindLatestSnapshot(run.string()));
+  }
+  EXPECT_GT(killed, 5) << "fewer renames than the run makes";
+}
+
+// Bad files among the inputs, each found before the run starts: exit 3, one message naming the
+// file and the reason, no run folder made. A copy of the inputs with one file changed each time.
+TEST_F(TrainToolFaults, BadInputFilesAreExit3NamingTheFileBeforeTheRun) {
+  const fs::path in = dir_->path() / "in", bad = dir_->path() / "bad_in";
+  struct Case {
+    fs::path file;
+    std::string reason;
+    std::function<void(const fs::path&)> change;
+  };
+  const std::string first_image =
+      (*fs::directory_iterator(in / "data" / "images")).path().filename();
+  const std::vector<Case> cases = {
+      // A PNG that claims 100000 x 100000 pixels (it was std::bad_alloc, naming no file).
+      {bad / "data" / "images" / first_image, "claims",
+       [](const fs::path& f) { WriteBytes(f, test::PatchPngSize(ReadBytes(f), 100000, 100000)); }},
+      // An .npy shape digit beyond int64 (it was std::stoll's exception); pca.json's digest of the
+      // file is updated, so the array itself is read.
+      {bad / "pca" / "mean.npy", "bytes",
+       [&](const fs::path& f) {
+         std::string npy = ReadBytes(f);
+         npy.replace(npy.find("'shape': (") + 10, 1, "99999999999999999999999");
+         WriteBytes(f, npy);
+         Json manifest = ReadJson(bad / "pca" / "pca.json");
+         manifest["file_digests"]["mean.npy"] = FileDigest(f);
+         WriteJsonAtomic(bad / "pca" / "pca.json", manifest);
+       }},
+      // A template vertex that is not a number (OpenMesh dropped the line with a warning).
+      {bad / "templates" / "hair.obj", "not finite",
+       [](const fs::path& f) {
+         std::string obj = ReadBytes(f);
+         const size_t v = obj.find("\nv ") + 3;
+         obj.replace(v, obj.find(' ', v) - v, "nan");
+         WriteBytes(f, obj);
+       }},
+  };
+  for (const Case& c : cases) {
+    fs::remove_all(bad);
+    fs::copy(in, bad, fs::copy_options::recursive);
+    c.change(c.file);
+    TrainOptions o = test::TinyTrainOptions(bad, Run("bad_run").string());
+    WriteJsonAtomic(dir_->path() / "bad.json", Json(o));
+    std::string out;
+    EXPECT_EQ(test::RunCommand(std::string(GH_BINARY_DIR) + "/tools/train --config " +
+                                   (dir_->path() / "bad.json").string(),
+                               &out),
+              kExitBadInput)
+        << out;
+    EXPECT_TRUE(Has(out, c.file.string()) && Has(out, c.reason)) << c.file << ": " << out;
+    EXPECT_FALSE(Has(out, "frame #")) << out;
+    EXPECT_FALSE(fs::exists(Run("bad_run"))) << c.file;
+  }
+}
+
+// A full disk at the snapshot (it was exit 134, `terminate called ... c10::Error`, and a snapshot
+// temporary left): exit 1 saying "no space left on device" with the snapshot's path, no temporary.
+TEST_F(TrainToolFaults, FullDiskIsExit1AndLeavesNoTemporary) {
+  const auto snapshot_kb = static_cast<int>(fs::file_size(Unbroken()) / 1024);
+  test::SmallTmpfs disk(std::max(64, snapshot_kb / 2));
+  if (!disk.mounted()) GTEST_SKIP() << disk.why();
+  std::string out;
+  EXPECT_EQ(test::RunCommand(TrainCommand("full", disk / "run"), &out), kExitFailure) << out;
+  EXPECT_TRUE(Has(out, "no space left on device") && Has(out, "network-snapshot-")) << out;
+  EXPECT_FALSE(Has(out, "terminate called")) << out;
+  EXPECT_EQ(test::CountTempFiles(disk.path()), 0);
+  EXPECT_TRUE(FindLatestSnapshot((disk / "run").string()).empty());
+}
+
+}  // namespace
+}  // namespace gh::model
