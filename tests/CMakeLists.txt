@@ -28,8 +28,8 @@ gh_test(teacher)
 gh_test(splat TORCH)
 gh_test(geom TORCH)
 gh_test(model TORCH)
-# train_faults_test.cpp runs the train tool (a NaN loss, kills at its renames).
-add_dependencies(test_model train)
+# train_faults_test.cpp runs the train, render and swap tools (faults, kills at their renames).
+add_dependencies(test_model train render swap)
 gh_test(eval TORCH)
 gh_test(app TORCH)
 

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <random>
 
 namespace gh::test {
@@ -32,9 +33,10 @@ TempDir::~TempDir() {
   }
 }
 
-SmallTmpfs::SmallTmpfs(int size_kb) {
+SmallTmpfs::SmallTmpfs(int size_kb, bool read_only) {
   const std::string options = "size=" + std::to_string(size_kb) + "k";
-  if (::mount("tmpfs", dir_.path().c_str(), "tmpfs", 0, options.c_str()) == 0) {
+  if (::mount("tmpfs", dir_.path().c_str(), "tmpfs", read_only ? MS_RDONLY : 0,
+              options.c_str()) == 0) {
     mounted_ = true;
   } else {
     why_ = std::string("cannot mount a tmpfs to fill (needs root): ") + std::strerror(errno);
@@ -66,6 +68,67 @@ int RunCommand(const std::string& command, std::string* output) {
   int status = pclose(pipe);
   if (output) *output = text;
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::string KilledAtRename(int n) {
+  static const bool have_strace = RunCommand("strace -V") == 0;
+  if (!have_strace) return "";
+  // No --seccomp-bpf: with it, strace 6.1 does not inject the signal.
+  return "strace -f -o /dev/null -e trace=rename,renameat,renameat2 -e "
+         "inject=rename,renameat,renameat2:signal=KILL:when=" +
+         std::to_string(n) + " ";
+}
+
+std::map<std::string, std::string> FolderFiles(const std::filesystem::path& dir) {
+  std::map<std::string, std::string> files;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(dir)) {
+    if (!entry.is_regular_file()) continue;
+    std::ifstream in(entry.path(), std::ios::binary);
+    files[std::filesystem::relative(entry.path(), dir).string()] =
+        std::string(std::istreambuf_iterator<char>(in), {});
+  }
+  return files;
+}
+
+namespace {
+std::map<std::string, std::string> Compared(const std::filesystem::path& dir,
+                                            const std::vector<std::string>& varying) {
+  std::map<std::string, std::string> files = FolderFiles(dir);
+  for (auto it = files.begin(); it != files.end();) {
+    bool skip = false;
+    for (const std::string& part : varying)
+      skip = skip || it->first.find(part) != std::string::npos;
+    it = skip ? files.erase(it) : std::next(it);
+  }
+  return files;
+}
+}  // namespace
+
+int ExpectRerunAfterEveryKillIsWhole(const std::string& command, const std::filesystem::path& out,
+                                     const std::vector<std::string>& varying) {
+  if (KilledAtRename(1).empty()) return 0;
+  std::string log;
+  std::filesystem::remove_all(out);
+  EXPECT_EQ(RunCommand(command, &log), 0) << log;
+  const std::map<std::string, std::string> whole = Compared(out, varying);
+  EXPECT_FALSE(whole.empty()) << command;
+  int killed = 0;
+  for (int n = 1; n < 200; ++n) {
+    std::filesystem::remove_all(out);
+    if (RunCommand(KilledAtRename(n) + command, &log) == 0) break;
+    ++killed;
+    EXPECT_EQ(RunCommand(command, &log), 0) << "rerun after a kill at rename " << n << ": " << log;
+    EXPECT_EQ(CountTempFiles(out), 0) << "after a kill at rename " << n;
+    const std::map<std::string, std::string> rerun = Compared(out, varying);
+    for (const auto& [name, bytes] : whole) {
+      const auto it = rerun.find(name);
+      EXPECT_TRUE(it != rerun.end() && it->second == bytes)
+          << name << (it == rerun.end() ? " missing" : " differs") << " after a kill at rename "
+          << n;
+    }
+    EXPECT_EQ(rerun.size(), whole.size()) << "after a kill at rename " << n;
+  }
+  return killed;
 }
 
 std::string PatchPngSize(std::string png, uint32_t width, uint32_t height) {

@@ -4,7 +4,9 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <string>
+#include <vector>
 
 namespace gh::test {
 
@@ -21,11 +23,11 @@ class TempDir {
   std::filesystem::path path_;
 };
 
-// A small tmpfs mounted on a fresh folder, to run writers against a full disk. Mounting needs root
+// A small tmpfs mounted on a fresh folder, to run writers against a full (or read-only) disk. Mounting needs root
 // (CAP_SYS_ADMIN); when it fails, mounted() is false and why() says so, for GTEST_SKIP().
 class SmallTmpfs {
  public:
-  explicit SmallTmpfs(int size_kb);
+  explicit SmallTmpfs(int size_kb, bool read_only = false);
   ~SmallTmpfs();
   bool mounted() const { return mounted_; }
   const std::string& why() const { return why_; }
@@ -43,6 +45,21 @@ int CountTempFiles(const std::filesystem::path& dir);
 
 // Runs a shell command, returns its exit status; stdout+stderr go to *output when given.
 int RunCommand(const std::string& command, std::string* output = nullptr);
+
+// The prefix of a command line that runs it under strace, killed (SIGKILL) at its n-th rename
+// (rename, renameat, renameat2; any thread or child). Empty when strace is not installed.
+std::string KilledAtRename(int n);
+
+// Every regular file under `dir`, by relative path, with its bytes.
+std::map<std::string, std::string> FolderFiles(const std::filesystem::path& dir);
+
+// The kill test of a stage (issue 22): runs `command` (which writes into the folder `out`) once
+// unbroken, then, for n = 1, 2, ... until a run is not killed: from an empty `out`, killed at its
+// n-th rename, then rerun. Each rerun must exit 0, leave no temporary file and give the unbroken
+// run's files, byte for byte (but for those whose names contain one of `varying`: run records
+// hold times). Returns the number of kills (0 when strace is missing: callers skip).
+int ExpectRerunAfterEveryKillIsWhole(const std::string& command, const std::filesystem::path& out,
+                                     const std::vector<std::string>& varying = {".run.json"});
 
 // A PNG file's bytes with the width and height of its IHDR chunk replaced (and its CRC fixed).
 std::string PatchPngSize(std::string png, uint32_t width, uint32_t height);

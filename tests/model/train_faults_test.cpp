@@ -3,12 +3,14 @@
 // an unbroken run, and nothing temporary is read or left behind.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <functional>
 #include <string>
 #include <vector>
 
 #include "base/error.h"
+#include "base/image.h"
 #include "base/npy.h"
 #include "base/test_fault.h"
 #include "fixture.h"
@@ -118,18 +120,14 @@ TEST_F(TrainToolFaults, NanLossStopsNamingTheStepAndKeepsTheLastGoodSnapshot) {
 // loads, the temporary of the killed rename is not taken for one), and `--resume` ends with the
 // unbroken run's weights, every tick once and no temporary left.
 TEST_F(TrainToolFaults, KilledAtEveryRenameResumesToTheUnbrokenWeights) {
-  if (test::RunCommand("strace -V") != 0) GTEST_SKIP() << "strace is not installed";
+  if (test::KilledAtRename(1).empty()) GTEST_SKIP() << "strace is not installed";
   const fs::path run = Run("kill");
   int killed = 0;
   for (int n = 1; n < 60; ++n) {
     fs::remove_all(run);
     const std::string train = TrainCommand("kill");
     std::string out;
-    const int rc = test::RunCommand(
-        "strace -f --seccomp-bpf -o /dev/null -e trace=rename,renameat,renameat2 -e "
-        "inject=rename,renameat,renameat2:signal=KILL:when=" +
-            std::to_string(n) + " " + train,
-        &out);
+    const int rc = test::RunCommand(test::KilledAtRename(n) + train, &out);
     if (rc == 0) break;
     ++killed;
     SCOPED_TRACE("killed at rename " + std::to_string(n));
@@ -141,6 +139,117 @@ TEST_F(TrainToolFaults, KilledAtEveryRenameResumesToTheUnbrokenWeights) {
     ExpectSameGenerator(Unbroken(), FindLatestSnapshot(run.string()));
   }
   EXPECT_GT(killed, 5) << "fewer renames than the run makes";
+}
+
+// render and swap on the run's snapshot, killed at each of their renames, then rerun: the rerun
+// ends with the unbroken run's files and no temporary.
+TEST_F(TrainToolFaults, RenderAndSwapKilledAtEveryRenameRerunWhole) {
+  if (test::KilledAtRename(1).empty()) GTEST_SKIP() << "strace is not installed";
+  const std::string tools = std::string(GH_BINARY_DIR) + "/tools/";
+  EXPECT_GT(
+      test::ExpectRerunAfterEveryKillIsWhole(
+          tools + "render --network " + Unbroken() +
+              " --seeds 0-1 --res 32 --turntable 2 --threads 1 --out " + Run("render").string(),
+          Run("render")),
+      2);
+  EXPECT_GT(
+      test::ExpectRerunAfterEveryKillIsWhole(
+          tools + "swap --network " + Unbroken() +
+              " --face-seed 0 --hair-seed 1 --res 32 --threads 1 --out " + Run("swap").string(),
+          Run("swap")),
+      2);
+}
+
+// A snapshot with 12 bytes changed (render segfaulted in FaceNormals on one), or whose CRCs
+// match but whose face indices point past the vertices: exit 3, one line naming the file, no
+// image written.
+TEST_F(TrainToolFaults, RenderRefusesCorruptSnapshotsInOneLine) {
+  const std::string bytes = ReadBytes(Unbroken());
+  std::vector<std::pair<fs::path, std::string>> cases;
+  for (double where : {0.3, 0.5, 0.7}) {
+    std::string changed = bytes;
+    for (int k = 0; k < 12; ++k) changed[static_cast<size_t>(where * bytes.size()) + k] ^= 0x5a;
+    cases.push_back({Run("changed" + std::to_string(static_cast<int>(where * 10)) + ".pt"), ""});
+    WriteBytes(cases.back().first, changed);
+  }
+  {
+    Generator g = LoadGenerator(Unbroken());
+    g->face_faces[0][0] = g->config().face_vertices + 5;
+    torch::serialize::OutputArchive archive, ema;
+    archive.write("format", torch::IValue(std::string("3dgh.snapshot")));
+    archive.write("generator_config", torch::IValue(Json(g->config()).dump()));
+    g->save(ema);
+    archive.write("G_ema", ema);
+    cases.push_back({Run("bad_index.pt"), "face_faces"});
+    WriteArchiveAtomic(cases.back().first.string(), archive);
+  }
+  for (const auto& [snapshot, reason] : cases) {
+    std::string out;
+    const fs::path render = Run("render_bad");
+    EXPECT_EQ(
+        test::RunCommand(std::string(GH_BINARY_DIR) + "/tools/render --network " +
+                             snapshot.string() + " --seeds 0 --res 32 --out " + render.string(),
+                         &out),
+        kExitBadInput)
+        << out;
+    EXPECT_TRUE(Has(out, snapshot.string()) && Has(out, reason)) << out;
+    EXPECT_LE(std::count(out.begin(), out.end(), '\n'), 3) << out;
+    EXPECT_TRUE(!fs::exists(render) || test::FolderFiles(render).empty()) << snapshot;
+  }
+}
+
+// An --out that cannot be a folder (an existing file, a folder under a file, a read-only mount):
+// exit 2 naming it, before any work.
+TEST_F(TrainToolFaults, ImpossibleOutputFoldersAreRefusedBeforeTheWork) {
+  const std::string tools = std::string(GH_BINARY_DIR) + "/tools/";
+  WriteBytes(Run("a_file"), "x");
+  test::SmallTmpfs read_only(64, true);
+  std::vector<fs::path> outs = {Run("a_file"), Run("a_file") / "below"};
+  if (read_only.mounted()) outs.push_back(read_only / "out");
+  for (const fs::path& bad : outs) {
+    for (const std::string& command :
+         {tools + "render --network " + Unbroken() + " --seeds 0 --res 32 --out ",
+          tools + "swap --network " + Unbroken() + " --res 32 --out ", TrainCommand("x", bad)}) {
+      std::string out;
+      const std::string line = command.back() == ' ' ? command + bad.string() : command;
+      EXPECT_EQ(test::RunCommand(line, &out), kExitUsage) << line << ": " << out;
+      EXPECT_TRUE(Has(out, "out") && Has(out, bad.parent_path().string())) << line << ": " << out;
+    }
+  }
+}
+
+// swap on a full disk (it exited 0 with a truncated swap_grid.png): exit 1 saying so with the
+// final path, the previous grid kept, no temporary.
+TEST_F(TrainToolFaults, SwapOnAFullDiskKeepsThePreviousGrid) {
+  test::SmallTmpfs disk(1024);
+  if (!disk.mounted()) GTEST_SKIP() << disk.why();
+  const std::string swap = std::string(GH_BINARY_DIR) + "/tools/swap --network " + Unbroken() +
+                           " --face-seed 0 --hair-seed 1 --threads 1 --out " +
+                           (disk / "swap").string();
+  std::string out;
+  ASSERT_EQ(test::RunCommand(swap + " --res 32", &out), 0) << out;
+  const auto before = test::FolderFiles(disk / "swap");
+  ASSERT_FALSE(before.empty());
+  const auto free_kb = [&] {
+    std::string df;
+    test::RunCommand("df -k --output=avail " + disk.path().string() + " | tail -1", &df);
+    return std::stoi(df);
+  };
+  test::RunCommand("dd if=/dev/zero of=" + (disk / "filler").string() +
+                   " bs=1024 count=" + std::to_string(std::max(0, free_kb() - 8)));
+  EXPECT_EQ(test::RunCommand(swap + " --res 48", &out), kExitFailure) << out;
+  EXPECT_TRUE(Has(out, "no space left on device") && Has(out, (disk / "swap").string())) << out;
+  EXPECT_FALSE(Has(out, ".tmp")) << "names the temporary: " << out;
+  EXPECT_EQ(test::CountTempFiles(disk.path()), 0);
+  // Each file is the previous one or a whole new one (the disk filled up between files).
+  for (const auto& [name, bytes] : test::FolderFiles(disk / "swap")) {
+    if (before.count(name) && before.at(name) == bytes) continue;
+    EXPECT_GT(bytes.size(), 0u) << name;
+    if (fs::path(name).extension() == ".png") {
+      EXPECT_NO_THROW(ReadImage((disk / "swap" / name).string())) << name;
+    }
+  }
+  EXPECT_TRUE(before.count("face0000_hair0001/swap_grid.png")) << "the grid's name changed";
 }
 
 // Bad files among the inputs, each found before the run starts: exit 3, one message naming the

@@ -98,6 +98,31 @@ TEST(HardeningTool, FitHairOnAFullDiskKeepsThePreviousFit) {
   EXPECT_EQ(test::CountTempFiles(disk.path()), 0);
 }
 
+// make-dataset teacher rerun onto a full disk (it left zero-byte PNGs): exit 1 saying "no space
+// left on device" with a final path, the previous data set whole, no temporary or staging folder.
+TEST(HardeningTool, TeacherOnAFullDiskKeepsThePreviousDataset) {
+  test::SmallTmpfs disk(1024);
+  if (!disk.mounted()) GTEST_SKIP() << disk.why();
+  const fs::path data = disk / "data";
+  const std::string common = " --subjects 1 --views 3 --res 32 --no-preview --out " + data.string();
+  std::string out;
+  ASSERT_EQ(Tool("make-dataset teacher --seed 1" + common, &out), 0) << out;
+  std::string df;
+  test::RunCommand("df -k --output=avail " + disk.path().string() + " | tail -1", &df);
+  test::RunCommand("dd if=/dev/zero of=" + (disk / "filler").string() +
+                   " bs=1024 count=" + std::to_string(std::max(0, std::stoi(df) - 12)));
+  EXPECT_EQ(Tool("make-dataset teacher --seed 5" + common, &out), 1) << out;
+  EXPECT_TRUE(Has(out, "no space left on device") && Has(out, data.string())) << out;
+  EXPECT_FALSE(Has(out, ".tmp")) << "names the temporary: " << out;
+  EXPECT_EQ(test::CountTempFiles(disk.path()), 0);
+  EXPECT_FALSE(fs::exists(disk / "data.partial"));
+  EXPECT_EQ(ReadJson(data / "manifest.json").at("subjects")[0].at("seed").get<int>(), 1);
+  for (const auto& entry : ReadJson(data / "dataset.json").at("labels")) {
+    const fs::path image = data / entry[0].get<std::string>();
+    EXPECT_EQ(ReadImage(image.string()).width, 32) << image;
+  }
+}
+
 void WriteFits(const fs::path& fits, int count) {
   const TriMesh hair = Cap(0.25, 1.6, 4, 10, 0.0);
   for (int i = 0; i < count; ++i) {
@@ -148,7 +173,7 @@ bool PcaFolderIsConsistent(const fs::path& pca) {
 // build-pca killed at each of its renames (rerun with other fits): never old arrays with a new
 // manifest or the reverse; the next run completes.
 TEST(HardeningTool, BuildPcaKilledAtEveryRenameLeavesNoMixedFolder) {
-  if (test::RunCommand("strace -V") != 0) GTEST_SKIP() << "strace is not installed";
+  if (test::KilledAtRename(1).empty()) GTEST_SKIP() << "strace is not installed";
   test::TempDir dir;
   WriteFits(dir / "fits_a", 3);
   WriteFits(dir / "fits_b", 4);
@@ -157,12 +182,9 @@ TEST(HardeningTool, BuildPcaKilledAtEveryRenameLeavesNoMixedFolder) {
   ASSERT_EQ(Tool("build-pca --fits " + (dir / "fits_a").string() + " --out " + pca, &out), 0);
   int killed = 0;
   for (int n = 1; n < 40; ++n) {
-    const int rc = test::RunCommand(
-        "strace -f -o /dev/null -e trace=rename,renameat,renameat2 -e "
-        "inject=rename,renameat,renameat2:signal=KILL:when=" +
-            std::to_string(n) + " " + kTools + "/build-pca --fits " + (dir / "fits_b").string() +
-            " --out " + pca,
-        &out);
+    const int rc = test::RunCommand(test::KilledAtRename(n) + kTools + "/build-pca --fits " +
+                                        (dir / "fits_b").string() + " --out " + pca,
+                                    &out);
     if (rc == 0) break;
     ++killed;
     EXPECT_TRUE(PcaFolderIsConsistent(pca)) << "killed at rename " << n;
@@ -177,7 +199,7 @@ TEST(HardeningTool, BuildPcaKilledAtEveryRenameLeavesNoMixedFolder) {
 // make-dataset teacher rerun with other settings and killed at each rename: the folder holds
 // the old dataset or the new one, whole; the next run completes.
 TEST(HardeningTool, TeacherKilledAtEveryRenameLeavesOneWholeDataset) {
-  if (test::RunCommand("strace -V") != 0) GTEST_SKIP() << "strace is not installed";
+  if (test::KilledAtRename(1).empty()) GTEST_SKIP() << "strace is not installed";
   test::TempDir dir;
   const std::string data = (dir / "data").string();
   const std::string common = " --subjects 1 --views 2 --res 20 --no-preview --out " + data;
@@ -195,10 +217,7 @@ TEST(HardeningTool, TeacherKilledAtEveryRenameLeavesOneWholeDataset) {
   int killed = 0;
   for (int n = 1; n < 40; ++n) {
     const int rc = test::RunCommand(
-        "strace -f -o /dev/null -e trace=rename,renameat,renameat2 -e "
-        "inject=rename,renameat,renameat2:signal=KILL:when=" +
-            std::to_string(n) + " " + kTools + "/make-dataset teacher --seed 5" + common,
-        &out);
+        test::KilledAtRename(n) + kTools + "/make-dataset teacher --seed 5" + common, &out);
     if (rc == 0) break;
     ++killed;
     const int seed = seed_of_folder();
@@ -207,6 +226,56 @@ TEST(HardeningTool, TeacherKilledAtEveryRenameLeavesOneWholeDataset) {
   EXPECT_GT(killed, 3);
   ASSERT_EQ(Tool("make-dataset teacher --seed 5" + common, &out), 0) << out;
   EXPECT_EQ(seed_of_folder(), 5);
+}
+
+// The other stages killed at each of their renames, from an empty folder, then rerun: the rerun
+// ends with the unbroken run's files and no temporary (train, render and swap:
+// tests/model/train_faults_test.cpp).
+TEST(HardeningTool, TemplatesCaptureAndFitHairKilledAtEveryRenameRerunWhole) {
+  if (test::KilledAtRename(1).empty()) GTEST_SKIP() << "strace is not installed";
+  test::TempDir dir;
+  const fs::path templates = dir / "templates", capture = dir / "capture_stage";
+  EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
+                kTools + "/make-dataset templates --texture-res 32 --preview-res 32 --out " +
+                    templates.string(),
+                templates),
+            1);
+  EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
+                kTools + "/make-dataset capture --subjects 2 --cameras 16 --res 32 --out " +
+                    capture.string(),
+                capture),
+            1);
+  WriteFitInputs(dir.path());
+  EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
+                kTools + "/" + FitArgs(dir.path(), dir / "fit" / "fit.ply"), dir / "fit"),
+            1);
+}
+
+TEST(HardeningTool, MergeAndImportKilledAtEveryRenameRerunWhole) {
+  if (test::KilledAtRename(1).empty()) GTEST_SKIP() << "strace is not installed";
+  test::TempDir dir;
+  std::string out;
+  const std::string common = " --subjects 2 --views 2 --res 20 --seed 7 --no-preview";
+  for (const char* shard : {"0/2", "1/2"}) {
+    ASSERT_EQ(Tool("make-dataset teacher --out " + (dir / (std::string("s") + shard[0])).string() +
+                       common + " --shard " + shard,
+                   &out),
+              0)
+        << out;
+  }
+  const fs::path merged = dir / "merged", imported = dir / "imported";
+  EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
+                kTools + "/make-dataset merge --inputs " + (dir / "s0").string() + " " +
+                    (dir / "s1").string() + " --out " + merged.string(),
+                merged),
+            1);
+  const std::string m = merged.string();
+  EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
+                kTools + "/make-dataset import --images " + m + " --labels " + m +
+                    "/dataset.json --masks " + m + "/masks --segs " + m +
+                    "/segs --seeds 7-8 --out " + imported.string(),
+                imported),
+            1);
 }
 
 TEST(HardeningTool, ImportRefusesNamesOutsideTheImagesFolderAndDuplicates) {
