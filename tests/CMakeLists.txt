@@ -30,6 +30,8 @@ gh_test(splat TORCH)
 gh_test(geom TORCH)
 # The model and eval tests make their tiny data sets with the teacher stage.
 gh_test(model TORCH DEPS core_stages)
+# train_faults_test.cpp runs the train, render and swap tools (faults, kills at their renames).
+add_dependencies(test_model train render swap)
 gh_test(eval TORCH DEPS core_stages)
 gh_test(stages TORCH)
 

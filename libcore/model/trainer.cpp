@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "base/test_fault.h"
 #include "base/error.h"
 #include "io/runrecord.h"
 #include "base/torch_device.h"
@@ -312,6 +313,7 @@ torch::Tensor Trainer::GeneratorStep(const Step& s) {
     g_loss = g_loss + weights.at(name) * value;
     sums_["G/" + name] += value.item<double>();
   }
+  if (TestFaultAt(kTestFaultNanLossAtStep, st_.step)) g_loss = g_loss * std::nan("");  // tests only
   const double g_total = g_loss.item<double>();
   if (!std::isfinite(g_total)) Diverged("the G loss");
   sums_["G/total"] += g_total;
