@@ -4,6 +4,7 @@
 
 #include "base/error.h"
 #include "geom/mesh_raster_cuda.h"
+#include "geom/mesh_raster_math.h"
 
 namespace gh {
 namespace {
@@ -31,33 +32,6 @@ Camera CameraAt(const torch::TensorAccessor<double, 3>& world_from_cam,
     for (int c = 0; c < 3; ++c) camera.k_norm(r, c) = k_norm[b][r][c];
   }
   return camera;
-}
-
-inline double EdgeFn(const double* a, const double* b, double x, double y) {
-  return (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
-}
-
-// Screen-space (affine) barycentrics of face `f` at (x, y), extrapolated outside the triangle.
-inline void ScreenBary(const double* screen, const int64_t* faces, int32_t f, double x, double y,
-                       double out[3]) {
-  const double* p0 = screen + 3 * faces[3 * f];
-  const double* p1 = screen + 3 * faces[3 * f + 1];
-  const double* p2 = screen + 3 * faces[3 * f + 2];
-  const double area2 = EdgeFn(p0, p1, p2[0], p2[1]);
-  out[0] = EdgeFn(p1, p2, x, y) / area2;
-  out[1] = EdgeFn(p2, p0, x, y) / area2;
-  out[2] = EdgeFn(p0, p1, x, y) / area2;
-}
-
-// Depth of face f's plane seen through pixel centre (x, y); +inf where the extension of the plane
-// does not lie in front of the camera there.
-inline double PlaneDepth(const double* screen, const int64_t* faces, int32_t f, double x,
-                         double y) {
-  double l[3];
-  ScreenBary(screen, faces, f, x, y, l);
-  double inv_z = 0.0;
-  for (int i = 0; i < 3; ++i) inv_z += l[i] / screen[3 * faces[3 * f + i] + 2];
-  return inv_z > 0.0 ? 1.0 / inv_z : std::numeric_limits<double>::infinity();
 }
 
 class RenderLabelsFunction : public torch::autograd::Function<RenderLabelsFunction> {
@@ -166,33 +140,13 @@ class RenderLabelsFunction : public torch::autograd::Function<RenderLabelsFuncti
       std::vector<double> grad_screen(2 * num_vertices, 0.0);
       // One neighbouring pair (pixel a, pixel b one step along `axis`, 0 = x, 1 = y).
       auto pair = [&](int64_t row_a, int64_t col_a, int64_t row_b, int64_t col_b, int axis) {
-        const int64_t pa = row_a * width + col_a, pb = row_b * width + col_b;
-        const int32_t fa = ids[pa], fb = ids[pb];
-        if (fa == fb) return;
-        const double delta = static_cast<double>(img[pb]) - img[pa];
-        if (delta == 0.0) return;
-        const double s = delta * 0.5 * (grad[pa] + grad[pb]);
-        if (s == 0.0) return;
-        const double xa = col_a + 0.5, ya = row_a + 0.5, xb = col_b + 0.5, yb = row_b + 0.5;
-        int32_t owner_face;
-        double x, y;
-        if (fa < 0 || fb < 0) {  // silhouette: the foreground triangle owns the edge
-          owner_face = fa < 0 ? fb : fa;
-          x = fa < 0 ? xb : xa;
-          y = fa < 0 ? yb : ya;
-        } else {  // occlusion boundary: the triangle whose plane lies in front at the other pixel
-          const bool a_in_front =
-              PlaneDepth(screen, fp, fa, xb, yb) < PlaneDepth(screen, fp, fb, xb, yb);
-          const bool b_in_front =
-              PlaneDepth(screen, fp, fb, xa, ya) < PlaneDepth(screen, fp, fa, xa, ya);
-          if (a_in_front == b_in_front) return;  // shared edge or intersection: no owner
-          owner_face = a_in_front ? fa : fb;
-          x = a_in_front ? xa : xb;
-          y = a_in_front ? ya : yb;
+        int32_t owner;
+        double s, l[3];
+        if (!geom::PairEdgeGradient(screen, fp, ids, img, grad, width, row_a, col_a, row_b, col_b,
+                                    &owner, &s, l)) {
+          return;
         }
-        double l[3];
-        ScreenBary(screen, fp, owner_face, x, y, l);
-        for (int i = 0; i < 3; ++i) grad_screen[2 * fp[3 * owner_face + i] + axis] += -s * l[i];
+        for (int i = 0; i < 3; ++i) grad_screen[2 * fp[3 * owner + i] + axis] += -s * l[i];
       };
       for (int64_t row = 0; row < height; ++row) {
         for (int64_t col = 0; col + 1 < width; ++col) pair(row, col, row, col + 1, 0);

@@ -1,10 +1,13 @@
 #pragma once
-// The splatting kernels behind RenderGaussians (render.h), exposed for the autograd wrapper, the
-// benchmark and the tests. Templated on the scalar type: float for training, double so that the
-// finite-difference gradient checks are meaningful. Every tensor here is a contiguous CPU tensor.
+// The CPU splatting kernels behind RenderGaussians (render.h), exposed for the autograd wrapper,
+// the benchmark and the tests: Forward (rasterize_forward.cpp: projection, binning.cpp's tile
+// lists, compositing) and Backward (rasterize_backward.cpp). Templated inside on the scalar type:
+// float for training, double so that the finite-difference gradient checks are meaningful. Every
+// tensor here is a contiguous CPU tensor. Notation: B images, N Gaussians per image, C feature
+// channels, H x W pixels, V visible (projected, not culled) Gaussians in all, tiles = tiles per
+// image (kSplatTileSize pixels square), pairs = (Gaussian, tile) pairs in all.
 #include <torch/torch.h>
 
-#include "splat/fast_exp.h"
 #include "splat/render.h"
 
 namespace gh::splat {
@@ -29,18 +32,27 @@ struct ForwardResult {
   ForwardState state;
 };
 
+// dL/d(each input), shaped as the inputs (zero for culled Gaussians).
 struct Gradients {
   torch::Tensor means, quats, scales, opacities, features, background;
 };
 
 // The inputs as RenderGaussians takes them, already checked: same dtype, contiguous, CPU.
 struct Inputs {
-  torch::Tensor means, quats, scales, opacities, features, world_from_cam, k_norm, background;
+  torch::Tensor means;           // [B,N,3] world
+  torch::Tensor quats;           // [B,N,4] w, x, y, z (normalised inside)
+  torch::Tensor scales;          // [B,N,3] world standard deviations
+  torch::Tensor opacities;       // [B,N]
+  torch::Tensor features;        // [B,N,C]
+  torch::Tensor world_from_cam;  // [B,4,4] rigid, OpenCV axes
+  torch::Tensor k_norm;          // [B,3,3] intrinsics normalised by the image size
+  torch::Tensor background;      // [B,C]
 };
 
 ForwardResult Forward(const Inputs& in, const RasterSettings& settings);
 
-// grad_* may be undefined (treated as zero).
+// grad_features [B,H,W,C], grad_alpha [B,H,W], grad_depth_sum [B,H,W]: dL/d(Forward's outputs),
+// each may be undefined (treated as zero). state: Forward's, for the same inputs and settings.
 Gradients Backward(const Inputs& in, const RasterSettings& settings, const ForwardState& state,
                    const torch::Tensor& grad_features, const torch::Tensor& grad_alpha,
                    const torch::Tensor& grad_depth_sum);

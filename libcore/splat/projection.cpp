@@ -4,6 +4,8 @@
 #include <cstring>
 #include <type_traits>
 
+#include "splat/projection_math.h"
+
 namespace gh::splat {
 namespace {
 
@@ -15,15 +17,6 @@ template <typename T>
 using Mat2 = Eigen::Matrix<T, 2, 2>;
 template <typename T>
 using Mat23 = Eigen::Matrix<T, 2, 3>;
-
-template <typename T>
-inline T Min(T a, T b) {
-  return b < a ? b : a;
-}
-template <typename T>
-inline T Max(T a, T b) {
-  return a < b ? b : a;
-}
 
 // True when every one of the n values is finite. Compiled without fast-math (this file has no
 // optimize pragma), so the test is not folded away; written on the bits to be sure regardless:
@@ -70,26 +63,15 @@ PixelCamera<T> MakePixelCamera(const T* world_from_cam, const T* k_norm, int wid
 
 namespace {
 
-template <typename T>
-Mat3<T> RotationFromUnitQuat(T w, T x, T y, T z) {
-  Mat3<T> r;
-  r << 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),  //
-      2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),   //
-      2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y);
-  return r;
-}
-
 // Intermediates of one Gaussian's projection, shared by the forward and backward passes.
 template <typename T>
 struct Projection {
-  T quat_norm;
-  T qw, qx, qy, qz;  // normalised quaternion
+  UnitQuat<T> quat;  // normalised quaternion
   Mat3<T> rotation;  // world_from_gaussian
   Mat3<T> m;         // rotation * diag(scale)
   Mat3<T> cov_cam;   // camera-frame 3D covariance
   Vec3<T> mean_cam;
-  T u, v;  // clamped x/z, y/z
-  bool u_clamped, v_clamped;
+  ClampedTangent<T> tangent;  // clamped x/z, y/z
   Mat23<T> jacobian;
   T cov_a, cov_b, cov_c;  // 2D covariance after dilation
   T det;
@@ -103,30 +85,13 @@ bool ProjectCore(const PixelCamera<T>& cam, const T* mean, const T* quat, const 
   p->mean_cam = cam.cam_from_world_rotation * mean_world + cam.cam_from_world_translation;
   const T z = p->mean_cam.z();
   if (!(z >= T(settings.near_plane) && z <= T(settings.far_plane))) return false;
-  const T norm =
-      std::sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]);
-  p->quat_norm = norm;
-  if (norm > T(0)) {
-    p->qw = quat[0] / norm;
-    p->qx = quat[1] / norm;
-    p->qy = quat[2] / norm;
-    p->qz = quat[3] / norm;
-  } else {  // a zero quaternion is read as the identity rotation
-    p->qw = 1;
-    p->qx = p->qy = p->qz = 0;
-  }
-  p->rotation = RotationFromUnitQuat(p->qw, p->qx, p->qy, p->qz);
+  p->quat = NormalizeQuat(quat);
+  RotationFromUnitQuat(p->quat.w, p->quat.x, p->quat.y, p->quat.z, p->rotation);
   p->m = p->rotation * Vec3<T>(scale[0], scale[1], scale[2]).asDiagonal();
   const Mat3<T> m_cam = cam.cam_from_world_rotation * p->m;
   p->cov_cam = m_cam * m_cam.transpose();
-  const T x_over_z = p->mean_cam.x() / z;
-  const T y_over_z = p->mean_cam.y() / z;
-  p->u = Min(cam.lim_x_pos, Max(-cam.lim_x_neg, x_over_z));
-  p->v = Min(cam.lim_y_pos, Max(-cam.lim_y_neg, y_over_z));
-  p->u_clamped = p->u != x_over_z;
-  p->v_clamped = p->v != y_over_z;
-  p->jacobian << cam.fx / z, 0, -cam.fx * p->u / z,  //
-      0, cam.fy / z, -cam.fy * p->v / z;
+  p->tangent = ClampTangent(cam, p->mean_cam.x(), p->mean_cam.y(), z);
+  ProjectionJacobian(cam, z, p->tangent, p->jacobian);
   const Mat2<T> cov2d = p->jacobian * p->cov_cam * p->jacobian.transpose();
   p->cov_a = cov2d(0, 0) + T(settings.eps2d);
   p->cov_b = T(0.5) * (cov2d(0, 1) + cov2d(1, 0));
@@ -146,33 +111,8 @@ bool ProjectGaussian(const PixelCamera<T>& cam, const T* mean, const T* quat, co
   Projection<T> p;
   if (!ProjectCore(cam, mean, quat, scale, settings, &p)) return false;
   if (!(p.det > T(0))) return false;
-  const T z = p.mean_cam.z();
-  out->mean_x = cam.fx * p.mean_cam.x() / z + cam.cx;
-  out->mean_y = cam.fy * p.mean_cam.y() / z + cam.cy;
-  out->conic_a = p.cov_c / p.det;
-  out->conic_b = -p.cov_b / p.det;
-  out->conic_c = p.cov_a / p.det;
-  out->opacity = opacity;
-  out->depth = z;
-  // Beyond this many standard deviations alpha = opacity * exp(-sigma) is below 1/255 (the 3.33
-  // cap binds only for opacities above 1).
-  const T extent = Min(T(kSplatMaxSigmas), std::sqrt(T(2) * std::log(opacity / T(kSplatMinAlpha))));
-  out->extent_sq = extent * extent;
-  const T radius_x = extent * std::sqrt(p.cov_a);
-  const T radius_y = extent * std::sqrt(p.cov_c);
-  // Pixels whose centre j + 0.5 lies within the extent, with 0.01 px of slack for rounding.
-  const T slack = T(0.01);
-  const T col0 = std::ceil(out->mean_x - radius_x - T(0.5) - slack);
-  const T col1 = std::floor(out->mean_x + radius_x - T(0.5) + slack);
-  const T row0 = std::ceil(out->mean_y - radius_y - T(0.5) - slack);
-  const T row1 = std::floor(out->mean_y + radius_y - T(0.5) + slack);
-  const int width = settings.width, height = settings.height;
-  if (!(col1 >= 0 && row1 >= 0 && col0 <= width - 1 && row0 <= height - 1)) return false;
-  out->col0 = static_cast<int32_t>(Max(T(0), col0));
-  out->row0 = static_cast<int32_t>(Max(T(0), row0));
-  out->col1 = static_cast<int32_t>(Min(T(width - 1), col1));
-  out->row1 = static_cast<int32_t>(Min(T(height - 1), row1));
-  return true;
+  return SplatOnScreen(cam, p.mean_cam.x(), p.mean_cam.y(), p.mean_cam.z(), p.cov_a, p.cov_b,
+                       p.cov_c, p.det, opacity, settings.width, settings.height, out);
 }
 
 template <typename T>
@@ -194,22 +134,9 @@ void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* 
   // Cov2d = J W J^T (+ eps I): dW = J^T G J, dJ = 2 G J W (G and W symmetric).
   const Mat3<T> g_cov_cam = p.jacobian.transpose() * g_cov2d * p.jacobian;
   const Mat23<T> g_jac = T(2) * g_cov2d * p.jacobian * p.cov_cam;
-  Vec3<T> g_mean_cam(
-      cam.fx / z * grad_mean_x, cam.fy / z * grad_mean_y,
-      -cam.fx * x / (z * z) * grad_mean_x - cam.fy * y / (z * z) * grad_mean_y + grad_depth);
-  // J = [[fx/z, 0, -fx u/z], [0, fy/z, -fy v/z]] with u = clamp(x/z), v = clamp(y/z).
-  g_mean_cam.z() += -cam.fx / (z * z) * g_jac(0, 0) - cam.fy / (z * z) * g_jac(1, 1) +
-                    cam.fx * p.u / (z * z) * g_jac(0, 2) + cam.fy * p.v / (z * z) * g_jac(1, 2);
-  const T g_u = -cam.fx / z * g_jac(0, 2);
-  const T g_v = -cam.fy / z * g_jac(1, 2);
-  if (!p.u_clamped) {
-    g_mean_cam.x() += g_u / z;
-    g_mean_cam.z() += -g_u * x / (z * z);
-  }
-  if (!p.v_clamped) {
-    g_mean_cam.y() += g_v / z;
-    g_mean_cam.z() += -g_v * y / (z * z);
-  }
+  T g_mean[3];
+  MeanCamGradient(cam, x, y, z, p.tangent, grad_mean_x, grad_mean_y, grad_depth, g_jac, g_mean);
+  const Vec3<T> g_mean_cam(g_mean[0], g_mean[1], g_mean[2]);
   const Mat3<T>& rcw = cam.cam_from_world_rotation;
   const Vec3<T> g_mean_world = rcw.transpose() * g_mean_cam;
   // W = Rcw M M^T Rcw^T: dM = (dW + dW^T) Rcw M in the camera frame, then back to the world.
@@ -220,7 +147,10 @@ void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* 
     grad_scale[j] = g_m.col(j).dot(p.rotation.col(j));
     g_rot.col(j) = g_m.col(j) * scale[j];
   }
-  const T w = p.qw, qx = p.qx, qy = p.qy, qz = p.qz;
+  // dL/d(quaternion), the formulas of cuda/projection_bwd.cu. Written here rather than as a
+  // shared function: called through one, GCC vectorised the float version differently and the
+  // last bits of the quaternion gradients changed.
+  const T w = p.quat.w, qx = p.quat.x, qy = p.quat.y, qz = p.quat.z;
   const Mat3<T>& d = g_rot;
   T g_w = 2 * (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) +
                qx * d(2, 1));
@@ -231,13 +161,13 @@ void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* 
   T g_z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) - 2 * qz * d(1, 1) +
                qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
   for (int i = 0; i < 3; ++i) grad_mean[i] = g_mean_world(i);
-  if (p.quat_norm > T(0)) {
+  if (p.quat.norm > T(0)) {
     // Through q / |q|: remove the radial part, divide by |q|.
     const T radial = w * g_w + qx * g_x + qy * g_y + qz * g_z;
-    grad_quat[0] = (g_w - w * radial) / p.quat_norm;
-    grad_quat[1] = (g_x - qx * radial) / p.quat_norm;
-    grad_quat[2] = (g_y - qy * radial) / p.quat_norm;
-    grad_quat[3] = (g_z - qz * radial) / p.quat_norm;
+    grad_quat[0] = (g_w - w * radial) / p.quat.norm;
+    grad_quat[1] = (g_x - qx * radial) / p.quat.norm;
+    grad_quat[2] = (g_y - qy * radial) / p.quat.norm;
+    grad_quat[3] = (g_z - qz * radial) / p.quat.norm;
   } else {
     grad_quat[0] = grad_quat[1] = grad_quat[2] = grad_quat[3] = 0;
   }

@@ -5,12 +5,13 @@
 #include <vector>
 
 #include "base/error.h"
+#include "templates/triangle_scan.h"
 
 namespace gh {
 namespace {
 
 double SignedArea2d(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
-  return 0.5 * ((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x());
+  return 0.5 * Cross2(a, b, c);
 }
 
 Eigen::Vector2d CornerUv(const TriMesh& mesh, int f, int k) {
@@ -137,28 +138,14 @@ long CountUvOverlaps(const TriMesh& mesh, int resolution) {
   for (int f = 0; f < mesh.NumFaces(); ++f) {
     Eigen::Vector2d t[3];
     for (int k = 0; k < 3; ++k) t[k] = CornerUv(mesh, f, k) * resolution;
-    double area = SignedArea2d(t[0], t[1], t[2]);
-    if (std::abs(area) < 1e-14) continue;
-    int c0 = std::max(0, static_cast<int>(std::floor(std::min({t[0].x(), t[1].x(), t[2].x()}))));
-    int c1 = std::min(resolution - 1,
-                      static_cast<int>(std::ceil(std::max({t[0].x(), t[1].x(), t[2].x()}))));
-    int r0 = std::max(0, static_cast<int>(std::floor(std::min({t[0].y(), t[1].y(), t[2].y()}))));
-    int r1 = std::min(resolution - 1,
-                      static_cast<int>(std::ceil(std::max({t[0].y(), t[1].y(), t[2].y()}))));
-    for (int r = r0; r <= r1; ++r) {
-      for (int c = c0; c <= c1; ++c) {
-        Eigen::Vector2d s(c + 0.5, r + 0.5);
-        double w0 = SignedArea2d(s, t[1], t[2]) / area;
-        double w1 = SignedArea2d(t[0], s, t[2]) / area;
-        double w2 = 1.0 - w0 - w1;
-        const double eps = 1e-7;  // strict interior: samples on shared edges do not count
-        if (w0 > eps && w1 > eps && w2 > eps) {
-          uint8_t& h = hits[static_cast<size_t>(r) * resolution + c];
-          if (h == 1) ++overlaps;
-          h = std::min<int>(h + 1, 2);
-        }
-      }
-    }
+    // Strict interior: samples on shared edges do not count (1e-7 in barycentric units); faces
+    // under 1e-14 px^2 of area (2e-14 on the doubled area) are skipped.
+    ScanTriangle(t, resolution, TriangleEdges::kExclusive, 1e-7, 2e-14,
+                 [&](int r, int c, double, double, double) {
+                   uint8_t& h = hits[static_cast<size_t>(r) * resolution + c];
+                   if (h == 1) ++overlaps;
+                   h = std::min<int>(h + 1, 2);
+                 });
   }
   return overlaps;
 }

@@ -1,12 +1,13 @@
 #pragma once
-// Device helpers of the mesh label rasterizer: error checks and the edge functions of
-// base/raster.cpp and geom/mesh_raster.cpp, in the same operations.
+// Device helpers of the mesh label rasterizer: error checks, and the edge function of
+// base/raster.cpp on points (geom/mesh_raster_math.h has the formulas shared with the CPU).
 #include <cuda_runtime.h>
 
 #include <stdexcept>
 #include <string>
 
 #include "geom/cuda/mesh_raster_cuda.h"
+#include "geom/mesh_raster_math.h"
 
 namespace gh::geom::cuda {
 
@@ -36,19 +37,7 @@ __device__ inline P2 LoadPoint(const double* screen, int64_t v) {
 }
 
 __device__ inline double EdgeFn(const P2& a, const P2& b, double x, double y) {
-  return (b.x - a.x) * (y - a.y) - (b.y - a.y) * (x - a.x);
-}
-
-// Screen-space (affine) barycentrics of face f at (x, y), extrapolated outside the triangle.
-__device__ inline void ScreenBary(const double* screen, const int64_t* faces, int64_t f, double x,
-                                  double y, double out[3]) {
-  const P2 p0 = LoadPoint(screen, faces[3 * f]);
-  const P2 p1 = LoadPoint(screen, faces[3 * f + 1]);
-  const P2 p2 = LoadPoint(screen, faces[3 * f + 2]);
-  const double area2 = EdgeFn(p0, p1, p2.x, p2.y);
-  out[0] = EdgeFn(p1, p2, x, y) / area2;
-  out[1] = EdgeFn(p2, p0, x, y) / area2;
-  out[2] = EdgeFn(p0, p1, x, y) / area2;
+  return geom::EdgeFn(a.x, a.y, b.x, b.y, x, y);
 }
 
 }  // namespace gh::geom::cuda

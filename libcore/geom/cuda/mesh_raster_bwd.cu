@@ -10,17 +10,6 @@ namespace {
 
 constexpr int kThreads = 256;
 
-// Depth of face f's plane through pixel centre (x, y); +inf where the plane's extension does not
-// lie in front of the camera there.
-__device__ inline double PlaneDepth(const double* screen, const int64_t* faces, int64_t f, double x,
-                                    double y) {
-  double l[3];
-  ScreenBary(screen, faces, f, x, y, l);
-  double inv_z = 0.0;
-  for (int i = 0; i < 3; ++i) inv_z += l[i] / screen[3 * faces[3 * f + i] + 2];
-  return inv_z > 0.0 ? 1.0 / inv_z : INFINITY;
-}
-
 // Pairs of one view: first the W-1 horizontal pairs of every row, then the W vertical pairs of
 // every row but the last.
 __global__ void EdgeGradientsKernel(MeshShape shape, const double* __restrict__ screen_all,
@@ -52,32 +41,12 @@ __global__ void EdgeGradientsKernel(MeshShape shape, const double* __restrict__ 
   const float* img = image_all + b * pixels;
   const double* grad = grad_all + b * pixels;
   const double* screen = screen_all + 3 * b * shape.num_vertices;
-  const int64_t pa = row_a * width + col_a, pb = row_b * width + col_b;
-  const int32_t fa = ids[pa], fb = ids[pb];
-  if (fa == fb) return;
-  const double delta = static_cast<double>(img[pb]) - img[pa];
-  if (delta == 0.0) return;
-  const double s = delta * 0.5 * (grad[pa] + grad[pb]);
-  if (s == 0.0) return;
-  const double xa = col_a + 0.5, ya = row_a + 0.5, xb = col_b + 0.5, yb = row_b + 0.5;
   int32_t owner;
-  double x, y;
-  if (fa < 0 || fb < 0) {  // silhouette: the foreground triangle owns the edge
-    owner = fa < 0 ? fb : fa;
-    x = fa < 0 ? xb : xa;
-    y = fa < 0 ? yb : ya;
-  } else {  // occlusion boundary: the triangle whose plane lies in front at the other pixel
-    const bool a_in_front =
-        PlaneDepth(screen, faces, fa, xb, yb) < PlaneDepth(screen, faces, fb, xb, yb);
-    const bool b_in_front =
-        PlaneDepth(screen, faces, fb, xa, ya) < PlaneDepth(screen, faces, fa, xa, ya);
-    if (a_in_front == b_in_front) return;  // shared edge or intersection: no owner
-    owner = a_in_front ? fa : fb;
-    x = a_in_front ? xa : xb;
-    y = a_in_front ? ya : yb;
+  double s, l[3];
+  if (!PairEdgeGradient(screen, faces, ids, img, grad, width, row_a, col_a, row_b, col_b, &owner,
+                        &s, l)) {
+    return;
   }
-  double l[3];
-  ScreenBary(screen, faces, owner, x, y, l);
   double* grad_screen = grad_screen_all + 2 * b * shape.num_vertices;
   for (int k = 0; k < 3; ++k) atomicAdd(grad_screen + 2 * faces[3 * owner + k] + axis, -s * l[k]);
 }

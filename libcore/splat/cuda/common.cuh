@@ -1,12 +1,15 @@
 #pragma once
-// Device helpers shared by the splatting .cu files: error checks, small 3x3 matrices, and the
-// projection math of splat/projection.cpp written for device code (same operations, same order).
+// Device helpers shared by the splatting .cu files: error checks, small matrices, and the
+// projection of splat/projection.cpp for device code: the scalar formulas are those of
+// splat/projection_math.h, the matrix products written out here.
 #include <cuda_runtime.h>
 
 #include <stdexcept>
 #include <string>
 
+#include "base/host_device.h"
 #include "splat/cuda/splat_cuda.h"
+#include "splat/projection_math.h"
 #include "splat/thresholds.h"
 
 namespace gh::splat::cuda {
@@ -34,6 +37,13 @@ struct M3 {
 };
 
 template <typename T>
+struct M23 {
+  T m[2][3];
+  __host__ __device__ T& operator()(int r, int c) { return m[r][c]; }
+  __host__ __device__ T operator()(int r, int c) const { return m[r][c]; }
+};
+
+template <typename T>
 __device__ inline M3<T> Mul(const M3<T>& a, const M3<T>& b) {
   M3<T> o;
 #pragma unroll
@@ -50,15 +60,6 @@ __device__ inline M3<T> Transpose(const M3<T>& a) {
 #pragma unroll
     for (int c = 0; c < 3; ++c) o(r, c) = a(c, r);
   return o;
-}
-
-template <typename T>
-__device__ inline T DevMin(T a, T b) {
-  return b < a ? b : a;
-}
-template <typename T>
-__device__ inline T DevMax(T a, T b) {
-  return a < b ? b : a;
 }
 
 // One image's camera in pixels (PixelCamera in splat/projection.h).
@@ -97,33 +98,16 @@ __device__ inline DevCamera<T> LoadCamera(const T* world_from_cam, const T* k_no
   return cam;
 }
 
-template <typename T>
-__device__ inline M3<T> RotationFromUnitQuat(T w, T x, T y, T z) {
-  M3<T> r;
-  r(0, 0) = 1 - 2 * (y * y + z * z);
-  r(0, 1) = 2 * (x * y - w * z);
-  r(0, 2) = 2 * (x * z + w * y);
-  r(1, 0) = 2 * (x * y + w * z);
-  r(1, 1) = 1 - 2 * (x * x + z * z);
-  r(1, 2) = 2 * (y * z - w * x);
-  r(2, 0) = 2 * (x * z - w * y);
-  r(2, 1) = 2 * (y * z + w * x);
-  r(2, 2) = 1 - 2 * (x * x + y * y);
-  return r;
-}
-
 // Intermediates of one Gaussian's projection (Projection<T> in projection.cpp).
 template <typename T>
 struct DevProjection {
-  T quat_norm;
-  T qw, qx, qy, qz;
+  UnitQuat<T> quat;
   M3<T> rotation;  // world_from_gaussian
   M3<T> m;         // rotation * diag(scale)
   M3<T> cov_cam;   // camera-frame 3D covariance
   T mean_cam[3];
-  T u, v;
-  bool u_clamped, v_clamped;
-  T jac[2][3];
+  ClampedTangent<T> tangent;  // clamped x/z, y/z
+  M23<T> jac;
   T cov_a, cov_b, cov_c;  // dilated 2D covariance
   T det;
 };
@@ -139,45 +123,24 @@ __device__ inline bool ProjectCore(const DevCamera<T>& cam, const T* mean, const
   }
   const T z = p->mean_cam[2];
   if (!(z >= near_plane && z <= far_plane)) return false;
-  const T norm =
-      sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]);
-  p->quat_norm = norm;
-  if (norm > T(0)) {
-    p->qw = quat[0] / norm;
-    p->qx = quat[1] / norm;
-    p->qy = quat[2] / norm;
-    p->qz = quat[3] / norm;
-  } else {  // a zero quaternion is read as the identity rotation
-    p->qw = 1;
-    p->qx = p->qy = p->qz = 0;
-  }
-  p->rotation = RotationFromUnitQuat(p->qw, p->qx, p->qy, p->qz);
+  p->quat = NormalizeQuat(quat);
+  RotationFromUnitQuat(p->quat.w, p->quat.x, p->quat.y, p->quat.z, p->rotation);
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) p->m(r, c) = p->rotation(r, c) * scale[c];
   const M3<T> m_cam = Mul(cam.rcw, p->m);
   p->cov_cam = Mul(m_cam, Transpose(m_cam));
-  const T x_over_z = p->mean_cam[0] / z;
-  const T y_over_z = p->mean_cam[1] / z;
-  p->u = DevMin(cam.lim_x_pos, DevMax(-cam.lim_x_neg, x_over_z));
-  p->v = DevMin(cam.lim_y_pos, DevMax(-cam.lim_y_neg, y_over_z));
-  p->u_clamped = p->u != x_over_z;
-  p->v_clamped = p->v != y_over_z;
-  p->jac[0][0] = cam.fx / z;
-  p->jac[0][1] = 0;
-  p->jac[0][2] = -cam.fx * p->u / z;
-  p->jac[1][0] = 0;
-  p->jac[1][1] = cam.fy / z;
-  p->jac[1][2] = -cam.fy * p->v / z;
+  p->tangent = ClampTangent(cam, p->mean_cam[0], p->mean_cam[1], z);
+  ProjectionJacobian(cam, z, p->tangent, p->jac);
   // cov2d = J W J^T
   T jw[2][3];
   for (int r = 0; r < 2; ++r)
     for (int c = 0; c < 3; ++c)
-      jw[r][c] = p->jac[r][0] * p->cov_cam(0, c) + p->jac[r][1] * p->cov_cam(1, c) +
-                 p->jac[r][2] * p->cov_cam(2, c);
+      jw[r][c] = p->jac(r, 0) * p->cov_cam(0, c) + p->jac(r, 1) * p->cov_cam(1, c) +
+                 p->jac(r, 2) * p->cov_cam(2, c);
   T cov2d[2][2];
   for (int r = 0; r < 2; ++r)
     for (int c = 0; c < 2; ++c)
-      cov2d[r][c] = jw[r][0] * p->jac[c][0] + jw[r][1] * p->jac[c][1] + jw[r][2] * p->jac[c][2];
+      cov2d[r][c] = jw[r][0] * p->jac(c, 0) + jw[r][1] * p->jac(c, 1) + jw[r][2] * p->jac(c, 2);
   p->cov_a = cov2d[0][0] + eps2d;
   p->cov_b = T(0.5) * (cov2d[0][1] + cov2d[1][0]);
   p->cov_c = cov2d[1][1] + eps2d;

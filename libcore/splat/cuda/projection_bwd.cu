@@ -31,33 +31,20 @@ __device__ void ProjectOneBackward(const DevCamera<T>& cam, const T* mean, const
     for (int c = 0; c < 3; ++c) {
       T s = 0;
       for (int i = 0; i < 2; ++i)
-        for (int j = 0; j < 2; ++j) s += p.jac[i][r] * g_cov2d[i][j] * p.jac[j][c];
+        for (int j = 0; j < 2; ++j) s += p.jac(i, r) * g_cov2d[i][j] * p.jac(j, c);
       g_cov_cam(r, c) = s;
     }
   T gj[2][3];  // G J
   for (int r = 0; r < 2; ++r)
     for (int c = 0; c < 3; ++c)
-      gj[r][c] = g_cov2d[r][0] * p.jac[0][c] + g_cov2d[r][1] * p.jac[1][c];
-  T g_jac[2][3];
+      gj[r][c] = g_cov2d[r][0] * p.jac(0, c) + g_cov2d[r][1] * p.jac(1, c);
+  M23<T> g_jac;
   for (int r = 0; r < 2; ++r)
     for (int c = 0; c < 3; ++c)
-      g_jac[r][c] = T(2) * (gj[r][0] * p.cov_cam(0, c) + gj[r][1] * p.cov_cam(1, c) +
+      g_jac(r, c) = T(2) * (gj[r][0] * p.cov_cam(0, c) + gj[r][1] * p.cov_cam(1, c) +
                             gj[r][2] * p.cov_cam(2, c));
-  T g_mean_cam[3] = {
-      cam.fx / z * grad_mean_x, cam.fy / z * grad_mean_y,
-      -cam.fx * x / (z * z) * grad_mean_x - cam.fy * y / (z * z) * grad_mean_y + grad_depth};
-  g_mean_cam[2] += -cam.fx / (z * z) * g_jac[0][0] - cam.fy / (z * z) * g_jac[1][1] +
-                   cam.fx * p.u / (z * z) * g_jac[0][2] + cam.fy * p.v / (z * z) * g_jac[1][2];
-  const T g_u = -cam.fx / z * g_jac[0][2];
-  const T g_v = -cam.fy / z * g_jac[1][2];
-  if (!p.u_clamped) {
-    g_mean_cam[0] += g_u / z;
-    g_mean_cam[2] += -g_u * x / (z * z);
-  }
-  if (!p.v_clamped) {
-    g_mean_cam[1] += g_v / z;
-    g_mean_cam[2] += -g_v * y / (z * z);
-  }
+  T g_mean_cam[3];
+  MeanCamGradient(cam, x, y, z, p.tangent, grad_mean_x, grad_mean_y, grad_depth, g_jac, g_mean_cam);
   const M3<T>& rcw = cam.rcw;
   for (int i = 0; i < 3; ++i) {
     grad_mean[i] =
@@ -75,7 +62,7 @@ __device__ void ProjectOneBackward(const DevCamera<T>& cam, const T* mean, const
         g_m(0, j) * p.rotation(0, j) + g_m(1, j) * p.rotation(1, j) + g_m(2, j) * p.rotation(2, j);
     for (int r = 0; r < 3; ++r) d(r, j) = g_m(r, j) * scale[j];
   }
-  const T w = p.qw, qx = p.qx, qy = p.qy, qz = p.qz;
+  const T w = p.quat.w, qx = p.quat.x, qy = p.quat.y, qz = p.quat.z;
   const T g_w = 2 * (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) +
                      qx * d(2, 1));
   const T g_x = 2 * (qy * d(0, 1) + qz * d(0, 2) + qy * d(1, 0) - 2 * qx * d(1, 1) - w * d(1, 2) +
@@ -84,12 +71,12 @@ __device__ void ProjectOneBackward(const DevCamera<T>& cam, const T* mean, const
                      w * d(2, 0) + qz * d(2, 1) - 2 * qy * d(2, 2));
   const T g_z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) -
                      2 * qz * d(1, 1) + qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
-  if (p.quat_norm > T(0)) {  // through q / |q|: drop the radial part, divide by |q|
+  if (p.quat.norm > T(0)) {  // through q / |q|: drop the radial part, divide by |q|
     const T radial = w * g_w + qx * g_x + qy * g_y + qz * g_z;
-    grad_quat[0] = (g_w - w * radial) / p.quat_norm;
-    grad_quat[1] = (g_x - qx * radial) / p.quat_norm;
-    grad_quat[2] = (g_y - qy * radial) / p.quat_norm;
-    grad_quat[3] = (g_z - qz * radial) / p.quat_norm;
+    grad_quat[0] = (g_w - w * radial) / p.quat.norm;
+    grad_quat[1] = (g_x - qx * radial) / p.quat.norm;
+    grad_quat[2] = (g_y - qy * radial) / p.quat.norm;
+    grad_quat[3] = (g_z - qz * radial) / p.quat.norm;
   } else {
     grad_quat[0] = grad_quat[1] = grad_quat[2] = grad_quat[3] = 0;
   }

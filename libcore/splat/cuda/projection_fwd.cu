@@ -36,29 +36,8 @@ __global__ void ProjectForwardKernel(SplatShape shape, const T* __restrict__ mea
     if (ProjectCore(cam, mean, quat, scale, T(shape.near_plane), T(shape.far_plane), T(shape.eps2d),
                     &p) &&
         p.det > T(0)) {
-      const T z = p.mean_cam[2];
-      out.mean_x = cam.fx * p.mean_cam[0] / z + cam.cx;
-      out.mean_y = cam.fy * p.mean_cam[1] / z + cam.cy;
-      out.conic_a = p.cov_c / p.det;
-      out.conic_b = -p.cov_b / p.det;
-      out.conic_c = p.cov_a / p.det;
-      out.opacity = opacity;
-      out.depth = z;
-      const T extent = DevMin(T(kSplatMaxSigmas), sqrt(T(2) * log(opacity / T(kSplatMinAlpha))));
-      out.extent_sq = extent * extent;
-      const T radius_x = extent * sqrt(p.cov_a), radius_y = extent * sqrt(p.cov_c);
-      const T slack = T(0.01);
-      const T col0 = ceil(out.mean_x - radius_x - T(0.5) - slack);
-      const T col1 = floor(out.mean_x + radius_x - T(0.5) + slack);
-      const T row0 = ceil(out.mean_y - radius_y - T(0.5) - slack);
-      const T row1 = floor(out.mean_y + radius_y - T(0.5) + slack);
-      if (col1 >= 0 && row1 >= 0 && col0 <= width - 1 && row0 <= height - 1) {
-        out.col0 = static_cast<int32_t>(DevMax(T(0), col0));
-        out.row0 = static_cast<int32_t>(DevMax(T(0), row0));
-        out.col1 = static_cast<int32_t>(DevMin(T(width - 1), col1));
-        out.row1 = static_cast<int32_t>(DevMin(T(height - 1), row1));
-        out.visible = 1;
-      }
+      out.visible = SplatOnScreen(cam, p.mean_cam[0], p.mean_cam[1], p.mean_cam[2], p.cov_a,
+                                  p.cov_b, p.cov_c, p.det, opacity, width, height, &out);
     }
   }
   splats[g] = out;

@@ -110,7 +110,7 @@ __global__ void __launch_bounds__(kBlockPixels)
       const T sigma = Sigma(s, dx, dy);
       const T e = ExpNeg(sigma);
       const T raw = s.opacity * e;
-      const T alpha = DevMin(T(kSplatMaxAlpha), raw);
+      const T alpha = Min(T(kSplatMaxAlpha), raw);
       const bool valid = k <= last && sigma >= T(0) && alpha >= T(kSplatMinAlpha);
       if (!__any_sync(kFullMask, valid)) continue;
       T g_mean_x = 0, g_mean_y = 0, g_ca = 0, g_cb = 0, g_cc = 0, g_op = 0, g_depth = 0;

@@ -13,11 +13,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#if defined(__CUDACC__)
-#define GH_HOST_DEVICE __host__ __device__
-#else
-#define GH_HOST_DEVICE
-#endif
+#include "base/host_device.h"
 
 namespace gh::splat::cuda {
 
@@ -46,9 +42,9 @@ struct SplatShape {
   double near_plane = 0;  // world units
   double far_plane = 0;   // world units
   double eps2d = 0;       // pixels^2, low-pass dilation
-  GH_HOST_DEVICE int TilesX() const { return (width + kTileSize - 1) / kTileSize; }
-  GH_HOST_DEVICE int TilesY() const { return (height + kTileSize - 1) / kTileSize; }
-  GH_HOST_DEVICE int64_t NumTiles() const { return batch * TilesX() * TilesY(); }  // K
+  GH_HD int TilesX() const { return (width + kTileSize - 1) / kTileSize; }
+  GH_HD int TilesY() const { return (height + kTileSize - 1) / kTileSize; }
+  GH_HD int64_t NumTiles() const { return batch * TilesX() * TilesY(); }  // K
 };
 
 // --- projection_fwd.cu -------------------------------------------------------------------------

@@ -4,37 +4,30 @@
 #include <cub/cub.cuh>
 
 #include "splat/cuda/common.cuh"
+#include "splat/tile_bounds.h"
 
 namespace gh::splat::cuda {
 namespace {
 
 // Calls visit(tile_in_image) for every tile whose pixel centres the ellipse d^T C d <= extent^2
 // may reach: per row of tiles, the columns of the ellipse cut to the row's band of pixel centres
-// (convex, so one interval), with the CPU's slack (0.01 px, 0.1% on the level). A superset of the
-// CPU's tiles: the extra ones hold only pixels where alpha < 1/255, which compositing skips.
+// (splat/tile_bounds.h, as on the CPU). A superset of the CPU's tiles (which also cut each column
+// of tiles to its rows): the extra ones hold only pixels where alpha < 1/255, which compositing
+// skips.
 template <typename T, typename Visit>
 __device__ void ForEachTile(const ScreenSplat<T>& s, int tiles_x, Visit visit) {
-  const T slack = T(0.01);
-  const T a = s.conic_a, b = s.conic_b, c = s.conic_c;
-  const T level = s.extent_sq * T(1.001);
-  const T det = a * c - b * b;
-  const T radius_x = sqrt(level * c / det), radius_y = sqrt(level * a / det);
+  const ExtentEllipse<T> e = MakeExtentEllipse<T>(s);
   const int ty0 = s.row0 / kTileSize, ty1 = s.row1 / kTileSize;
-  const T dy_right = -b * radius_x / c;  // height of the rightmost point; the leftmost is at -dy
+  const T dy_right = RightmostDy(e);
   for (int ty = ty0; ty <= ty1; ++ty) {
     int col0 = s.col0, col1 = s.col1;
     if (ty1 > ty0) {
-      const T lo = DevMax(T(ty * kTileSize) + T(0.5) - slack - s.mean_y, -radius_y);
-      const T hi = DevMin(T(ty * kTileSize + kTileSize) - T(0.5) + slack - s.mean_y, radius_y);
-      if (lo > hi) continue;
-      const T d_right = DevMin(hi, DevMax(lo, dy_right)),
-              d_left = DevMin(hi, DevMax(lo, -dy_right));
-      const T w_right = sqrt(DevMax(T(0), a * level - det * d_right * d_right));
-      const T w_left = sqrt(DevMax(T(0), a * level - det * d_left * d_left));
-      const T x_max = s.mean_x + (-b * d_right + w_right) / a + slack;
-      const T x_min = s.mean_x + (-b * d_left - w_left) / a - slack;
-      col0 = DevMax(col0, static_cast<int>(ceil(x_min - T(0.5))));
-      col1 = DevMin(col1, static_cast<int>(floor(x_max - T(0.5))));
+      int first, last;
+      if (!ColumnsInRows(e, dy_right, ty * kTileSize, ty * kTileSize + kTileSize, &first, &last)) {
+        continue;
+      }
+      col0 = Max(col0, first);
+      col1 = Min(col1, last);
     }
     for (int tx = col0 / kTileSize; col0 <= col1 && tx <= col1 / kTileSize; ++tx) {
       visit(ty * tiles_x + tx);
