@@ -93,6 +93,15 @@ std::string LoadAverage() {
   return a + " " + b + " " + c;
 }
 
+// One benchmark scene: count Gaussians at resolution^2 pixels in batches of `batch`.
+struct Case {
+  const char* name;
+  int64_t count;
+  int resolution;
+  int64_t batch;
+  double target_ms;  // per image, forward plus backward
+};
+
 struct Row {
   double fwd_wall, fwd_cpu, bwd_wall, bwd_cpu;  // ms per image, medians
   int reps;
@@ -172,13 +181,6 @@ int RunCuda(double seconds) {
       "splat_bench: CUDA Gaussian renderer, ms per image (median, device synchronised), "
       "projection and the loss included\n\n");
   std::printf("%-24s %5s | %9s %9s %9s | %7s\n", "case", "reps", "fwd", "bwd", "sum", "target");
-  struct Case {
-    const char* name;
-    int64_t count;
-    int resolution;
-    int64_t batch;
-    double target_ms;
-  };
   const Case cases[] = {{"8k, 128x128, batch 8", 8192, 128, 8, 0.0},
                         {"131k, 512x512, batch 1", 131072, 512, 1, 2.0},
                         {"131k, 512x512, batch 8", 131072, 512, 8, 2.0}};
@@ -230,13 +232,6 @@ int main(int argc, char** argv) {
   std::printf("load average before: %s\n\n", LoadAverage().c_str());
   std::printf("%-24s %7s %5s | %9s %9s | %9s %9s | %9s %9s | %7s\n", "case", "threads", "reps",
               "fwd wall", "fwd cpu", "bwd wall", "bwd cpu", "sum wall", "sum cpu", "target");
-  struct Case {
-    const char* name;
-    int64_t count;
-    int resolution;
-    int64_t batch;
-    double target_ms;
-  };
   const Case cases[] = {{"8k, 128x128, batch 8", 8192, 128, 8, 6.0},
                         {"131k, 512x512, batch 1", 131072, 512, 1, 100.0}};
   for (const Case& c : cases) {

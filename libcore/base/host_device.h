@@ -27,31 +27,20 @@ GH_HD inline T Max(T a, T b) {
 // splatting kernels, and GCC does not inline across differing options; the builtins keep the pixel
 // and binning loops call-free. In device code CUDA's overloads (sqrtf for a float, and so on).
 #if defined(__CUDA_ARCH__)
-template <typename T>
-__device__ inline T Sqrt(T x) {
-  return sqrt(x);
-}
-template <typename T>
-__device__ inline T Floor(T x) {
-  return floor(x);
-}
-template <typename T>
-__device__ inline T Ceil(T x) {
-  return ceil(x);
-}
-template <typename T>
-__device__ inline T Log(T x) {
-  return log(x);
-}
+#define GH_HD_MATH(Name, name)    \
+  template <typename T>           \
+  __device__ inline T Name(T x) { \
+    return name(x);               \
+  }
 #else
-inline float Sqrt(float x) { return __builtin_sqrtf(x); }
-inline double Sqrt(double x) { return __builtin_sqrt(x); }
-inline float Floor(float x) { return __builtin_floorf(x); }
-inline double Floor(double x) { return __builtin_floor(x); }
-inline float Ceil(float x) { return __builtin_ceilf(x); }
-inline double Ceil(double x) { return __builtin_ceil(x); }
-inline float Log(float x) { return __builtin_logf(x); }
-inline double Log(double x) { return __builtin_log(x); }
+#define GH_HD_MATH(Name, name)                                  \
+  inline float Name(float x) { return __builtin_##name##f(x); } \
+  inline double Name(double x) { return __builtin_##name(x); }
 #endif
+GH_HD_MATH(Sqrt, sqrt)
+GH_HD_MATH(Floor, floor)
+GH_HD_MATH(Ceil, ceil)
+GH_HD_MATH(Log, log)
+#undef GH_HD_MATH
 
 }  // namespace gh

@@ -1,10 +1,9 @@
 // Tile binning: depth sort, compact gather and the per-tile lists (binning.h). Layout follows
 // gsplat (../shared/notes/splatting.md); the ellipse-band geometry is tile_bounds.h, shared with
-// the CUDA binning. Compiled assuming finite math, like the pixel loops (simd.h says why).
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize("no-trapping-math", "no-signed-zeros", "finite-math-only")
-#pragma GCC diagnostic ignored "-Wpsabi"
-#endif
+// the CUDA binning. Compiled assuming finite math, like the pixel loops (finite_math.h).
+// clang-format off
+#include "splat/finite_math.h"  // first: the options of everything below
+// clang-format on
 #include "splat/binning.h"
 
 #include <omp.h>

@@ -48,16 +48,7 @@ PixelCamera<T> MakePixelCamera(const T* world_from_cam, const T* k_norm, int wid
   // world_from_cam is rigid: its inverse is the transpose.
   cam.cam_from_world_rotation = rotation.transpose();
   cam.cam_from_world_translation = -(cam.cam_from_world_rotation * centre);
-  cam.fx = k_norm[0] * width;
-  cam.cx = k_norm[2] * width;
-  cam.fy = k_norm[4] * height;
-  cam.cy = k_norm[5] * height;
-  const T tan_fovx = T(0.5) * width / cam.fx;
-  const T tan_fovy = T(0.5) * height / cam.fy;
-  cam.lim_x_pos = (width - cam.cx) / cam.fx + T(kSplatFovClampFraction) * tan_fovx;
-  cam.lim_x_neg = cam.cx / cam.fx + T(kSplatFovClampFraction) * tan_fovx;
-  cam.lim_y_pos = (height - cam.cy) / cam.fy + T(kSplatFovClampFraction) * tan_fovy;
-  cam.lim_y_neg = cam.cy / cam.fy + T(kSplatFovClampFraction) * tan_fovy;
+  SetPixelIntrinsics(k_norm, width, height, &cam);
   return cam;
 }
 

@@ -9,6 +9,24 @@
 
 namespace gh::splat {
 
+// The intrinsics k_norm [3,3] (normalised by the image size) in pixels, and gsplat's clamp of the
+// projected direction to the field of view plus 30% (keeps the Jacobian of Gaussians far outside
+// the image bounded), into cam.
+template <typename T, typename Camera>
+GH_HD inline void SetPixelIntrinsics(const T* k_norm, int width, int height, Camera* cam) {
+  cam->fx = k_norm[0] * width;
+  cam->cx = k_norm[2] * width;
+  cam->fy = k_norm[4] * height;
+  cam->cy = k_norm[5] * height;
+  const T tan_fovx = T(0.5) * width / cam->fx;
+  const T tan_fovy = T(0.5) * height / cam->fy;
+  const T clamp = T(kSplatFovClampFraction);
+  cam->lim_x_pos = (width - cam->cx) / cam->fx + clamp * tan_fovx;
+  cam->lim_x_neg = cam->cx / cam->fx + clamp * tan_fovx;
+  cam->lim_y_pos = (height - cam->cy) / cam->fy + clamp * tan_fovy;
+  cam->lim_y_neg = cam->cy / cam->fy + clamp * tan_fovy;
+}
+
 // The unit quaternion q / |q| (w, x, y, z) of quat [4], and |q|; a zero quaternion is read as the
 // identity rotation.
 template <typename T>

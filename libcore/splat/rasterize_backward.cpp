@@ -1,11 +1,10 @@
 // The backward splatting pass (kernel.h): each tile's Gaussians walked back to front from the
 // last contributor, with the forward pass's expressions and thresholds, into per-thread gradient
 // buffers; then reduced and carried back through the projection (projection.cpp). Compiled
-// assuming finite math (simd.h says why).
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize("no-trapping-math", "no-signed-zeros", "finite-math-only")
-#pragma GCC diagnostic ignored "-Wpsabi"
-#endif
+// assuming finite math (finite_math.h).
+// clang-format off
+#include "splat/finite_math.h"  // first: the options of everything below
+// clang-format on
 #include <omp.h>
 
 #include <algorithm>
@@ -23,7 +22,6 @@ namespace gh::splat {
 namespace {
 
 constexpr int kGradParams = 6;  // gradient slots per Gaussian before the features: x, y, a, b, c, o
-constexpr int kPrefetch = 16;   // Gaussians ahead in a tile list to prefetch
 
 // What the tiles' backward reads: the forward pass's state and the output gradients.
 template <typename T>

@@ -1,11 +1,10 @@
 // The forward splatting pass (kernel.h): projection, tile binning (binning.cpp) and front-to-back
 // compositing. Layout and thresholds follow gsplat (../shared/notes/splatting.md). The pixel loop
 // works on GCC vector types (simd.h), one tile row at a time, over only the rows of a tile that a
-// Gaussian's ellipse reaches. Compiled assuming finite math (simd.h says why).
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize("no-trapping-math", "no-signed-zeros", "finite-math-only")
-#pragma GCC diagnostic ignored "-Wpsabi"
-#endif
+// Gaussian's ellipse reaches. Compiled assuming finite math (finite_math.h).
+// clang-format off
+#include "splat/finite_math.h"  // first: the options of everything below
+// clang-format on
 #include <omp.h>
 
 #include <algorithm>
@@ -21,8 +20,6 @@
 
 namespace gh::splat {
 namespace {
-
-constexpr int kPrefetch = 16;  // Gaussians ahead in a tile list to prefetch
 
 // The binned splats a tile's compositing reads (ForwardState).
 template <typename T>

@@ -3,11 +3,8 @@
 // rasterize_backward.cpp): one tile row of pixels (8 floats: one AVX register) as a GCC vector, so
 // the pixel loops are vectorised by construction rather than left to the auto-vectoriser.
 //
-// Those files are compiled assuming finite math (no traps, NaNs or signed zeros, the pragma at
-// their top), which lets GCC keep the scalar parts branch-free; projection.cpp (IEEE semantics)
-// culls every Gaussian with a non-finite parameter, so only finite values reach them. Include this
-// header after that pragma: its functions are then compiled with the same options as their callers
-// and inlined (GCC does not inline across differing options).
+// Include it after finite_math.h: its functions are then compiled with the same options as their
+// callers and inlined (GCC does not inline across differing options).
 #include <immintrin.h>
 
 #include <cmath>
@@ -23,6 +20,7 @@ namespace gh::splat {
 constexpr int kTile = kSplatTileSize;  // pixels per tile side
 constexpr int kTilePixels = kTile * kTile;
 static_assert(kTile == 8, "the pixel loops hold one tile row per vector");
+constexpr int kPrefetch = 16;  // Gaussians ahead in a tile list to prefetch in the pixel loops
 
 // exp(x) for x <= 0 in double, for the gradient checks: exact, with the float version's clamp.
 inline double ExpNonPositive(double x) { return std::exp(x < -30.0 ? -30.0 : (x > 0.0 ? 0.0 : x)); }

@@ -10,22 +10,16 @@
 
 #include "cuda_skip.h"
 #include "splat/render.h"
+#include "splat/scene.h"
 
 namespace gh {
 namespace {
 
-struct Scene {
-  torch::Tensor means, quats, scales, opacities, features, world_from_cam, k_norm, background;
-  RasterSettings settings;
-  std::vector<torch::Tensor*> Inputs() {
-    return {&means, &quats, &scales, &opacities, &features, &world_from_cam, &k_norm, &background};
-  }
-  Scene To(const torch::TensorOptions& options) const {
-    Scene s = *this;
-    for (torch::Tensor* t : s.Inputs()) *t = t->to(options).detach().contiguous();
-    return s;
-  }
-};
+using test::kDifferentiable;
+using test::kNames;
+using test::Loss;
+using test::Render;
+using test::Scene;
 
 // B images of N random Gaussians around the origin (0.5-4 px), each seen by its own camera 2.7
 // units away looking at the origin, C channels; double on the CPU.
@@ -59,33 +53,6 @@ Scene RandomScene(uint32_t seed, int batch, int count, int channels, int width, 
   s.background = torch::rand({batch, channels}, f64);
   return s;
 }
-
-RenderOutput Render(const Scene& s) {
-  return RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
-                         s.k_norm, s.background, s.settings);
-}
-
-// A scalar loss of every output with fixed random weights (made on the CPU, moved to the scene).
-struct Loss {
-  torch::Tensor wf, wa, wd;
-  Loss(const Scene& s, uint32_t seed) {
-    torch::manual_seed(seed);
-    const int64_t b = s.means.size(0), c = s.features.size(2);
-    const int64_t h = s.settings.height, w = s.settings.width;
-    wf = torch::randn({b, h, w, c}, torch::kFloat64);
-    wa = torch::randn({b, h, w}, torch::kFloat64);
-    wd = torch::randn({b, h, w}, torch::kFloat64) * 0.3;
-  }
-  torch::Tensor operator()(const RenderOutput& o) const {
-    const auto opt = o.features.options();
-    return (o.features * wf.to(opt)).sum() + (o.alpha * wa.to(opt)).sum() +
-           (o.depth * wd.to(opt)).sum();
-  }
-};
-
-const int kDifferentiable[] = {0, 1, 2, 3, 4, 7};
-const char* kNames[] = {"means",    "quats",          "scales", "opacities",
-                        "features", "world_from_cam", "k_norm", "background"};
 
 // Forward outputs and the gradients of the inputs in kDifferentiable, all back on the CPU.
 struct Result {

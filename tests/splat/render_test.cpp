@@ -13,25 +13,18 @@
 #include "base/error.h"
 #include "splat/kernel.h"
 #include "splat/reference_renderer.h"
+#include "splat/scene.h"
 
 namespace gh {
 namespace {
 
 using test::ReferenceRender;
 
-struct Scene {
-  torch::Tensor means, quats, scales, opacities, features, world_from_cam, k_norm, background;
-  RasterSettings settings;
-
-  std::vector<torch::Tensor*> Inputs() {
-    return {&means, &quats, &scales, &opacities, &features, &world_from_cam, &k_norm, &background};
-  }
-  Scene To(torch::ScalarType dtype) const {
-    Scene s = *this;
-    for (torch::Tensor* t : s.Inputs()) *t = t->to(dtype).detach();
-    return s;
-  }
-};
+using test::kDifferentiable;
+using test::kNames;
+using test::Loss;
+using test::Render;
+using test::Scene;
 
 // world_from_cam of a camera `distance` away from the origin, looking at it, rotated by a random
 // unit quaternion (OpenCV axes: column 2 of the rotation is the viewing direction).
@@ -84,34 +77,7 @@ Scene RandomScene(uint32_t seed, int batch, int count, int channels, int width, 
   return s;
 }
 
-RenderOutput Render(const Scene& s) {
-  return RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
-                         s.k_norm, s.background, s.settings);
-}
-
-// A scalar loss touching every output with fixed random weights.
-struct Loss {
-  torch::Tensor wf, wa, wd;
-  explicit Loss(const Scene& s, uint32_t seed) {
-    torch::manual_seed(seed);
-    const int64_t b = s.means.size(0), c = s.features.size(2);
-    const auto opts = s.means.options();
-    wf = torch::randn({b, s.settings.height, s.settings.width, c}, opts);
-    wa = torch::randn({b, s.settings.height, s.settings.width}, opts);
-    wd = torch::randn({b, s.settings.height, s.settings.width}, opts) * 0.3;
-  }
-  torch::Tensor operator()(const torch::Tensor& f, const torch::Tensor& a,
-                           const torch::Tensor& d) const {
-    return (f * wf.to(f.dtype())).sum() + (a * wa.to(a.dtype())).sum() +
-           (d * wd.to(d.dtype())).sum();
-  }
-};
-
 double MaxAbs(const torch::Tensor& t) { return t.abs().max().item<double>(); }
-
-const char* kNames[] = {"means",    "quats",          "scales", "opacities",
-                        "features", "world_from_cam", "k_norm", "background"};
-const int kDifferentiable[] = {0, 1, 2, 3, 4, 7};
 
 // Analytic gradients of the loss for the inputs in kDifferentiable.
 std::vector<torch::Tensor> FastGradients(Scene s, const Loss& loss) {

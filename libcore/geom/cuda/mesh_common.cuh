@@ -28,6 +28,12 @@ inline unsigned BlocksFor(int64_t n, int threads) {
   return static_cast<unsigned>((n + threads - 1) / threads);
 }
 
+// cam [3] = the rigid cam_from_world m (row-major 4x4) applied to the world point p [3].
+__device__ inline void CamFromWorld(const double* m, const double* p, double cam[3]) {
+  for (int r = 0; r < 3; ++r)
+    cam[r] = m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3];
+}
+
 struct P2 {
   double x, y, z;
 };

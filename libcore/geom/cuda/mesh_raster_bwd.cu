@@ -68,8 +68,7 @@ __global__ void ChainToWorldKernel(MeshShape shape, const double* __restrict__ v
   const double* k = k_pixels + 9 * b;
   const double* v = vertices + 3 * i;
   double p[3];
-  for (int r = 0; r < 3; ++r)
-    p[r] = m[4 * r] * v[0] + m[4 * r + 1] * v[1] + m[4 * r + 2] * v[2] + m[4 * r + 3];
+  CamFromWorld(m, v, p);
   const double z = p[2];
   const double u = k[0] * p[0] + k[1] * p[1];
   const double w = k[3] * p[0] + k[4] * p[1];

@@ -22,8 +22,7 @@ __global__ void ProjectVerticesKernel(MeshShape shape, const double* __restrict_
   const double* k = k_pixels + 9 * b;
   const double* p = vertices + 3 * i;
   double cam[3];
-  for (int r = 0; r < 3; ++r)
-    cam[r] = m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3];
+  CamFromWorld(m, p, cam);
   const double z = cam[2];
   double* out = screen + 3 * i;
   if (z <= kMinDepth) {

@@ -84,17 +84,7 @@ __device__ inline DevCamera<T> LoadCamera(const T* world_from_cam, const T* k_no
     cam.tcw[r] =
         -(cam.rcw(r, 0) * centre[0] + cam.rcw(r, 1) * centre[1] + cam.rcw(r, 2) * centre[2]);
   }
-  cam.fx = k_norm[0] * width;
-  cam.cx = k_norm[2] * width;
-  cam.fy = k_norm[4] * height;
-  cam.cy = k_norm[5] * height;
-  const T tan_fovx = T(0.5) * width / cam.fx;
-  const T tan_fovy = T(0.5) * height / cam.fy;
-  const T clamp = T(kSplatFovClampFraction);
-  cam.lim_x_pos = (width - cam.cx) / cam.fx + clamp * tan_fovx;
-  cam.lim_x_neg = cam.cx / cam.fx + clamp * tan_fovx;
-  cam.lim_y_pos = (height - cam.cy) / cam.fy + clamp * tan_fovy;
-  cam.lim_y_neg = cam.cy / cam.fy + clamp * tan_fovy;
+  SetPixelIntrinsics(k_norm, width, height, &cam);
   return cam;
 }
 
