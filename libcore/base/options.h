@@ -26,7 +26,7 @@ namespace gh {
 // What a declaration row says about its option besides the type and the default.
 struct OptionMeta {
   const char* unit = "";
-  const char* alias = nullptr;  // an additional flag spelling, e.g. "--template"
+  const char* alias = nullptr;            // an additional flag spelling, e.g. "--template"
   OptionMeta(const char* u) : unit(u) {}  // NOLINT: a bare string literal is the unit
   OptionMeta(const char* u, const char* a) : unit(u), alias(a) {}
 };
@@ -43,16 +43,32 @@ struct OptionInfo {
 #define GH_OPTION_FIELD_(type, name, value, unit, help) type name = value;
 #define GH_OPTION_VISIT_(type, name, value, unit, help) \
   visitor(name, ::gh::OptionInfo{#name, ::gh::OptionMeta(unit), help});
-#define GH_OPTION_FIELDS(LIST)                     \
-  LIST(GH_OPTION_FIELD_)                           \
-  template <typename Visitor>                      \
-  void VisitOptions(Visitor&& visitor) {           \
-    LIST(GH_OPTION_VISIT_)                         \
-  }                                                \
-  template <typename Visitor>                      \
-  void VisitOptions(Visitor&& visitor) const {     \
-    LIST(GH_OPTION_VISIT_)                         \
+#define GH_OPTION_FIELDS(LIST)                 \
+  LIST(GH_OPTION_FIELD_)                       \
+  template <typename Visitor>                  \
+  void VisitOptions(Visitor&& visitor) {       \
+    LIST(GH_OPTION_VISIT_)                     \
+  }                                            \
+  template <typename Visitor>                  \
+  void VisitOptions(Visitor&& visitor) const { \
+    LIST(GH_OPTION_VISIT_)                     \
   }
+
+// A stage's options struct from its option list, with its Check() (OptionError naming the field),
+// and its JSON.
+#define GH_OPTIONS_STRUCT(Type, LIST) \
+  struct Type {                       \
+    GH_OPTION_FIELDS(LIST)            \
+    void Check() const;               \
+  };                                  \
+  GH_OPTION_JSON(Type)
+
+// What the tools' front (tools/common/tool_main.h) needs of a stage, inside the stage's struct:
+// its options type, its name (the tool or subcommand) and its one-line summary.
+#define GH_STAGE(OptionsType, name, summary) \
+  using Options = OptionsType;               \
+  static constexpr const char* kName = name; \
+  static constexpr const char* kSummary = summary
 
 // Every option as a JSON field.
 template <typename Options>
@@ -70,11 +86,11 @@ void OptionsFromJson(const nlohmann::json& j, Options& options) {
 }
 
 // to_json / from_json for nlohmann, found by argument-dependent lookup in the struct's namespace.
-#define GH_OPTION_JSON(Type)                                                                  \
-  inline void to_json(nlohmann::json& j, const Type& o) { ::gh::OptionsToJson(j, o); }       \
-  inline void from_json(const nlohmann::json& j, Type& o) {                                  \
-    o = Type{};                                                                               \
-    ::gh::OptionsFromJson(j, o);                                                              \
+#define GH_OPTION_JSON(Type)                                                           \
+  inline void to_json(nlohmann::json& j, const Type& o) { ::gh::OptionsToJson(j, o); } \
+  inline void from_json(const nlohmann::json& j, Type& o) {                            \
+    o = Type{};                                                                        \
+    ::gh::OptionsFromJson(j, o);                                                       \
   }
 
 // The flag of a field: `num_views` is `--num-views`.

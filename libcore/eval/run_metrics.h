@@ -11,14 +11,14 @@
 namespace gh {
 
 // The options of the metrics (render's --metrics and what they evaluate on).
-#define GH_METRICS_OPTIONS(X)                                                                    \
-  X(std::string, metrics, "", "", "comma list of fid (all/front/back), fid_swap, fidelity, id")  \
-  X(std::string, data, "", "", "teacher data set for FID reals (\"\" = render the teacher)")      \
-  X(int, num_samples, 500, "", "generated and real images per distribution metric")            \
-  X(std::string, feature_net, "", "", "TorchScript feature network (Inception for FID)")         \
-  X(std::string, id_net, "", "", "TorchScript face-recognition network for `id`")                \
-  X(std::string, eval_seeds, "1000000-1000015", "", "held-out subjects of `fidelity`")           \
-  X(int, eval_cameras, 4, "", "cameras per held-out subject (360-degree sampler)")               \
+#define GH_METRICS_OPTIONS(X)                                                                   \
+  X(std::string, metrics, "", "", "comma list of fid (all/front/back), fid_swap, fidelity, id") \
+  X(std::string, data, "", "", "teacher data set for FID reals (\"\" = render the teacher)")    \
+  X(int, num_samples, 500, "", "generated and real images per distribution metric")             \
+  X(std::string, feature_net, "", "", "TorchScript feature network (Inception for FID)")        \
+  X(std::string, id_net, "", "", "TorchScript face-recognition network for `id`")               \
+  X(std::string, eval_seeds, "1000000-1000015", "", "held-out subjects of `fidelity`")          \
+  X(int, eval_cameras, 4, "", "cameras per held-out subject (360-degree sampler)")              \
   X(int, metric_res, 128, "px", "pixels per side of the images the metrics see")
 
 // What the metrics need: their options, and four of the renderer's.

@@ -142,13 +142,13 @@ std::vector<int> SpreadIndices(int count, int wanted) {
 struct FitProblem {
   int num_views = 0, rw = 0, rh = 0;
   torch::Tensor target, world_from_cam, k_norm;  // [N,rh,rw], [N,4,4], [N,3,3] on the device
-  torch::Tensor hair_faces, hair_faces_render;    // [F,3] on the CPU and on the device
-  torch::Tensor head_vertices, head_faces;        // undefined without a head
-  torch::Tensor identity, normals;                // [1,F,3,3], [1,F,3,1]
-  torch::Tensor unit_normals, twice_area;         // [1,F,3], [1,F]: flip barrier
-  torch::Tensor corner0, corner1, corner2;        // [F] vertex index of each corner
-  torch::Tensor pair_a, pair_b;                   // faces sharing an edge (smoothness term)
-  torch::Tensor jacobians, translation;           // parameters: [1,F,3,3], [1,3]
+  torch::Tensor hair_faces, hair_faces_render;   // [F,3] on the CPU and on the device
+  torch::Tensor head_vertices, head_faces;       // undefined without a head
+  torch::Tensor identity, normals;               // [1,F,3,3], [1,F,3,1]
+  torch::Tensor unit_normals, twice_area;        // [1,F,3], [1,F]: flip barrier
+  torch::Tensor corner0, corner1, corner2;       // [F] vertex index of each corner
+  torch::Tensor pair_a, pair_b;                  // faces sharing an edge (smoothness term)
+  torch::Tensor jacobians, translation;          // parameters: [1,F,3,3], [1,3]
 };
 
 FitProblem PrepareFit(const io::Capture& capture, const TriMesh& tmpl, const TriMesh* head,
@@ -239,8 +239,8 @@ torch::Tensor FitLoss(const FitProblem& p, const PoissonSolver& solver,
                                      vertices.index_select(1, p.corner2) - v0, -1);
   *area_ratio = (cross * p.unit_normals).sum(-1) / p.twice_area;
   if (settings.flip_weight > 0.0) {
-    loss = loss +
-           settings.flip_weight * torch::relu(settings.flip_margin - *area_ratio).pow(2).mean();
+    loss =
+        loss + settings.flip_weight * torch::relu(settings.flip_margin - *area_ratio).pow(2).mean();
   }
   if (settings.smooth_weight > 0.0) {
     torch::Tensor j = p.jacobians[0];
@@ -306,8 +306,8 @@ FitHairResult FitHairToCapture(const io::Capture& capture, const TriMesh& tmpl,
     adam.step();
     result.loss_curve.push_back(data.item<double>());
     if ((it + 1) % settings.log_every == 0 || it + 1 == settings.iterations) {
-      LogInfo("iteration %d/%d: L1 %.5f, loss %.5f, flipped faces %ld", it + 1,
-              settings.iterations, data.item<double>(), loss.item<double>(),
+      LogInfo("iteration %d/%d: L1 %.5f, loss %.5f, flipped faces %ld", it + 1, settings.iterations,
+              data.item<double>(), loss.item<double>(),
               static_cast<long>((area_ratio <= 0.0).sum().item<int64_t>()));
     }
     progress.Step();
@@ -334,15 +334,14 @@ FitHairResult FitHairToCapture(const io::Capture& capture, const TriMesh& tmpl,
 Image HairFitOverlay(const io::Capture& capture, const TriMesh& tmpl, const TriMesh& fitted,
                      int views) {
   const TriMesh* head = capture.has_head ? &capture.head : nullptr;
-  const std::vector<int> shown =
-      SpreadIndices(static_cast<int>(capture.cameras.size()), views);
+  const std::vector<int> shown = SpreadIndices(static_cast<int>(capture.cameras.size()), views);
   std::vector<Image> cells;
   for (int pass = 0; pass < 2; ++pass) {
     for (int v : shown) {
       const TriMesh& mesh = pass == 0 ? tmpl : fitted;
-      Image cell = OverlayView(
-          RenderHairMask(mesh, head, capture.cameras[v], capture.width, capture.height),
-          capture.segs[v]);
+      Image cell =
+          OverlayView(RenderHairMask(mesh, head, capture.cameras[v], capture.width, capture.height),
+                      capture.segs[v]);
       const int longest = std::max(cell.width, cell.height);
       if (longest > 256) {
         cell = ResizeBilinear(cell, cell.width * 256 / longest, cell.height * 256 / longest);

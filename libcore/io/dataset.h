@@ -49,7 +49,8 @@ CameraLabel ParseEg3dLabel(const Json& value, const std::string& source, const s
 // ReadJson that also turns number overflows (1e999) into an InputError naming the file.
 Json ReadLabelsJson(const std::string& path);
 
-// The "shard" entry of a data set manifest: shard `index` of `count`, subjects [first, first + num).
+// The "shard" entry of a data set manifest: shard `index` of `count`, subjects [first, first +
+// num).
 Json DatasetShardJson(int index, int count, int first, int num);
 
 // The dataset manifest (shared by the teacher stage, merge and import, so that merged shards are

@@ -240,8 +240,8 @@ ImportSummary ImportRenders(const ImportSources& o, const std::string& out) {
     subjects.push_back({{"seed", seeds.empty() ? Json() : Json(seeds[i])}});
   }
   WriteJsonAtomic(tmp / "manifest.json",
-                  MakeDatasetManifest(width, teacher, DatasetShardJson(0, 1, 0, num_latents), entries,
-                                      num_latents, subjects, true, has_segs));
+                  MakeDatasetManifest(width, teacher, DatasetShardJson(0, 1, 0, num_latents),
+                                      entries, num_latents, subjects, true, has_segs));
   staging.Publish();
   return ImportSummary{static_cast<long>(entries.size()), num_latents, views};
 }

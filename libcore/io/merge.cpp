@@ -109,8 +109,8 @@ MergeSummary MergeShards(const std::vector<std::string>& inputs, const std::stri
   WriteJsonAtomic(tmp / "dataset.json", Eg3dLabelsJson(entries));
   WriteJsonAtomic(
       tmp / "manifest.json",
-      MakeDatasetManifest(ref.data.resolution, ref_teacher, DatasetShardJson(0, 1, 0, total), entries,
-                          total, subjects, ref.data.has_masks, ref.data.has_segs));
+      MakeDatasetManifest(ref.data.resolution, ref_teacher, DatasetShardJson(0, 1, 0, total),
+                          entries, total, subjects, ref.data.has_masks, ref.data.has_segs));
   staging.Publish();
   return MergeSummary{static_cast<int>(shards.size()), total, static_cast<long>(entries.size())};
 }

@@ -11,8 +11,8 @@ namespace gh::io {
 void SetCommandLine(int argc, char** argv);
 const std::vector<std::string>& CommandLine();
 
-// Writes `<dir>/<tool>.run.json`: {"format": "3dgh.run" (io::kRunRecordFormat), tool, version, command_line, options,
-// started_utc, host}. Atomic.
+// Writes `<dir>/<tool>.run.json`: {"format": "3dgh.run" (io::kRunRecordFormat), tool, version,
+// command_line, options, started_utc, host}. Atomic.
 void WriteRunRecord(const fs::path& dir, const std::string& tool, const Json& options);
 
 std::string NowUtcIso8601();

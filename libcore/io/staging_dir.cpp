@@ -20,7 +20,8 @@ void StagingDir::Publish(bool replace) {
   std::error_code ec;
   const fs::path old = out_.string() + ".old";
   if (fs::exists(out_)) {
-    if (!replace) throw Error("cannot publish " + temp_.string() + ": " + out_.string() + " exists");
+    if (!replace)
+      throw Error("cannot publish " + temp_.string() + ": " + out_.string() + " exists");
     fs::remove_all(old, ec);
     fs::rename(out_, old);
   }

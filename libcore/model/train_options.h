@@ -106,11 +106,7 @@ namespace gh::model {
   GH_TRAIN_LOSS_OPTIONS(X)          \
   GH_TRAIN_RUN_OPTIONS(X)
 
-struct TrainOptions {
-  GH_OPTION_FIELDS(GH_TRAIN_OPTIONS)
-  void Check() const;
-};
-GH_OPTION_JSON(TrainOptions)
+GH_OPTIONS_STRUCT(TrainOptions, GH_TRAIN_OPTIONS);
 // Finds the config file of a training profile: `name` itself when it is a file, else
 // <dir>/train/<name>.json for dir in $GH_CONFIG_DIR, then configs/ and share/3dgh/configs/ in the
 // ancestors of the executable's folder and of the working directory. OptionError when not found.

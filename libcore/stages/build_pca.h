@@ -9,25 +9,19 @@
 
 namespace gh::stages {
 
-#define GH_BUILD_PCA_OPTIONS(X)                                                               \
-  X(std::string, fits, "", "", "folder of fitted meshes (*.ply), one per subject")           \
-  X(std::string, out, "", "", "output folder: pca.json, .npy arrays, PNGs, run record")      \
-  X(std::string, template_mesh, "", Alias("--template"),                                     \
-    "hair template (topology reference and UVs); default: the first fit")                    \
-  X(int, components, 32, "", "components K stored (padded with zero variance past N - 1)")   \
-  X(int, preview_size, 160, "px", "side of each cell of modes.png")                          \
+#define GH_BUILD_PCA_OPTIONS(X)                                                            \
+  X(std::string, fits, "", "", "folder of fitted meshes (*.ply), one per subject")         \
+  X(std::string, out, "", "", "output folder: pca.json, .npy arrays, PNGs, run record")    \
+  X(std::string, template_mesh, "", Alias("--template"),                                   \
+    "hair template (topology reference and UVs); default: the first fit")                  \
+  X(int, components, 32, "", "components K stored (padded with zero variance past N - 1)") \
+  X(int, preview_size, 160, "px", "side of each cell of modes.png")                        \
   X(int, preview_components, 4, "", "components shown in modes.png at -2, 0, +2 sd")
 
-struct BuildPcaOptions {
-  GH_OPTION_FIELDS(GH_BUILD_PCA_OPTIONS)
-  void Check() const;
-};
-GH_OPTION_JSON(BuildPcaOptions)
+GH_OPTIONS_STRUCT(BuildPcaOptions, GH_BUILD_PCA_OPTIONS);
 
 struct BuildPca {
-  using Options = BuildPcaOptions;
-  static constexpr const char* kName = "build-pca";
-  static constexpr const char* kSummary = "Build the hair PCA from a folder of fitted meshes.";
+  GH_STAGE(BuildPcaOptions, "build-pca", "Build the hair PCA from a folder of fitted meshes.");
   static HairPca Run(const Options& options);
 };
 

@@ -8,20 +8,14 @@
 
 namespace gh::stages {
 
-#define GH_MERGE_OPTIONS(X)                                                     \
-  X(std::vector<std::string>, inputs, {}, "", "shard folders (any order)")     \
+#define GH_MERGE_OPTIONS(X)                                                \
+  X(std::vector<std::string>, inputs, {}, "", "shard folders (any order)") \
   X(std::string, out, "", "", "output folder (must not exist)")
 
-struct MergeOptions {
-  GH_OPTION_FIELDS(GH_MERGE_OPTIONS)
-  void Check() const;
-};
-GH_OPTION_JSON(MergeOptions)
+GH_OPTIONS_STRUCT(MergeOptions, GH_MERGE_OPTIONS);
 
 struct Merge {
-  using Options = MergeOptions;
-  static constexpr const char* kName = "merge";
-  static constexpr const char* kSummary = "join teacher shards into one dataset";
+  GH_STAGE(MergeOptions, "merge", "join teacher shards into one dataset");
   static void Run(const Options& options);
 };
 

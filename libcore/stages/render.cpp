@@ -137,8 +137,7 @@ void Render::Run(const RenderOptions& o) {
   WriteImage((out_dir / "contact_sheet.png").string(),
              MakeGrid(sheet_cells, static_cast<int>(yaws.size()), 2, 1.0f));
   if (o.viewer) {
-    io::WriteViewer(out_dir, "render", renderer.snapshot(), OrbitCamera(0, o.pitch),
-                    viewer_heads);
+    io::WriteViewer(out_dir, "render", renderer.snapshot(), OrbitCamera(0, o.pitch), viewer_heads);
   }
   if (!o.metrics.empty()) RunMetrics(MetricsOptionsOf(o), renderer);
   LogInfo("wrote %zu heads to %s (contact_sheet.png) in %s", seeds.size(), o.out.c_str(),

@@ -19,16 +19,10 @@ namespace gh::stages {
   X(std::string, interpolate, "", "", "hair or face: lerp that latent from face to hair seed") \
   X(int, steps, 5, "", "images of an interpolation strip")
 
-struct SwapOptions {
-  GH_OPTION_FIELDS(GH_SWAP_OPTIONS)
-  void Check() const;
-};
-GH_OPTION_JSON(SwapOptions)
+GH_OPTIONS_STRUCT(SwapOptions, GH_SWAP_OPTIONS);
 
 struct Swap {
-  using Options = SwapOptions;
-  static constexpr const char* kName = "swap";
-  static constexpr const char* kSummary = "Hairstyle transfer with a trained 3DGH generator";
+  GH_STAGE(SwapOptions, "swap", "Hairstyle transfer with a trained 3DGH generator");
   static void Run(const Options& options);
 };
 

@@ -7,23 +7,17 @@
 
 namespace gh::stages {
 
-#define GH_TEMPLATES_OPTIONS(X)                                                              \
-  X(std::string, out, "out/templates", "",                                                   \
-    "output folder: face.obj, hair.obj, manifest.json, preview.png")                         \
-  X(int, texture_res, 256, "texels", "texels per side used to report UV coverage")           \
-  X(int, preview_res, 384, "px", "pixels per side of each preview view")                     \
+#define GH_TEMPLATES_OPTIONS(X)                                                    \
+  X(std::string, out, "out/templates", "",                                         \
+    "output folder: face.obj, hair.obj, manifest.json, preview.png")               \
+  X(int, texture_res, 256, "texels", "texels per side used to report UV coverage") \
+  X(int, preview_res, 384, "px", "pixels per side of each preview view")           \
   X(bool, preview, true, "", "write preview.png")
 
-struct TemplatesOptions {
-  GH_OPTION_FIELDS(GH_TEMPLATES_OPTIONS)
-  void Check() const;
-};
-GH_OPTION_JSON(TemplatesOptions)
+GH_OPTIONS_STRUCT(TemplatesOptions, GH_TEMPLATES_OPTIONS);
 
 struct Templates {
-  using Options = TemplatesOptions;
-  static constexpr const char* kName = "templates";
-  static constexpr const char* kSummary = "procedural face and hair template meshes";
+  GH_STAGE(TemplatesOptions, "templates", "procedural face and hair template meshes");
   static void Run(const Options& options);
 };
 

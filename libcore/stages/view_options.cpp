@@ -9,8 +9,8 @@
 
 namespace gh::stages {
 
-void CheckViewOptions(const std::string& network, double trunc, double pitch, int res,
-                      int threads, const std::string& device, bool viewer) {
+void CheckViewOptions(const std::string& network, double trunc, double pitch, int res, int threads,
+                      const std::string& device, bool viewer) {
   GH_CHECK_OPTION(!network.empty(), "network", "is required (a snapshot .pt or a run folder)");
   GH_CHECK_OPTION(trunc >= 0.0 && trunc <= 2.0, "trunc", "must lie in [0, 2]");
   GH_CHECK_OPTION(res >= 16 && res <= 4096, "res", "must lie in [16, 4096] pixels");

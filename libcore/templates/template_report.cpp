@@ -26,7 +26,7 @@ void CheckTemplate(const std::string& name, const TriMesh& mesh, const UvDistort
 }
 
 Json DescribeMesh(const std::string& file, const TriMesh& mesh, const UvDistortion& uv,
-              const TexelMap& texels) {
+                  const TexelMap& texels) {
   Json j;
   j["file"] = file;
   j["num_vertices"] = mesh.NumVertices();

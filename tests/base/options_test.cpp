@@ -8,12 +8,12 @@
 namespace gh {
 namespace {
 
-#define GH_TEST_OPTIONS(X)                                                       \
-  X(std::string, out, "out/x", "", "output folder")                              \
-  X(int, iterations, 500, "steps", "Adam steps")                                 \
-  X(double, radius_mm, 2.5, "mm", "radius")                                      \
-  X(bool, preview, true, "", "write preview.png")                                \
-  X(std::vector<std::string>, inputs, {}, "", "input folders")                   \
+#define GH_TEST_OPTIONS(X)                                     \
+  X(std::string, out, "out/x", "", "output folder")            \
+  X(int, iterations, 500, "steps", "Adam steps")               \
+  X(double, radius_mm, 2.5, "mm", "radius")                    \
+  X(bool, preview, true, "", "write preview.png")              \
+  X(std::vector<std::string>, inputs, {}, "", "input folders") \
   X(std::string, template_mesh, "", Alias("--template"), "template mesh")
 
 struct TestOptions {
@@ -70,7 +70,8 @@ TEST(Options, MissingJsonFieldsTakeTheDefaultsAndWrongTypesThrow) {
   EXPECT_EQ(partial.iterations, 3);
   EXPECT_EQ(partial.out, "out/x");
   EXPECT_TRUE(partial.preview);
-  EXPECT_THROW((nlohmann::json{{"iterations", "many"}}.get<TestOptions>()), nlohmann::json::exception);
+  EXPECT_THROW((nlohmann::json{{"iterations", "many"}}.get<TestOptions>()),
+               nlohmann::json::exception);
 }
 
 TEST(Options, FlagForTurnsUnderscoresIntoDashes) {

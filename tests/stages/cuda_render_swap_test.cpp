@@ -5,14 +5,14 @@
 
 #include <filesystem>
 
-#include "stages/render.h"
-#include "stages/swap.h"
-#include "stages/train.h"
 #include "base/camera.h"
 #include "cuda_skip.h"
 #include "model/fixture.h"
 #include "model/head_renderer.h"
 #include "model/train.h"
+#include "stages/render.h"
+#include "stages/swap.h"
+#include "stages/train.h"
 #include "test_util.h"
 
 namespace gh {

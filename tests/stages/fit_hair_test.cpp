@@ -1,5 +1,7 @@
 // fit-hair and build-pca as stages: a fit recovers a known deformation, bad captures name their
 // file, the PCA over fits refuses a foreign topology.
+#include "stages/fit_hair.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,7 +13,6 @@
 #include "geom/shapes.h"
 #include "io/formats.h"
 #include "stages/build_pca.h"
-#include "stages/fit_hair.h"
 #include "test_util.h"
 
 namespace gh {

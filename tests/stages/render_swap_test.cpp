@@ -5,9 +5,6 @@
 #include <filesystem>
 #include <fstream>
 
-#include "stages/render.h"
-#include "stages/swap.h"
-#include "stages/train.h"
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/image.h"
@@ -18,6 +15,9 @@
 #include "model/train.h"
 #include "splat/ply.h"
 #include "splat/render.h"
+#include "stages/render.h"
+#include "stages/swap.h"
+#include "stages/train.h"
 #include "test_util.h"
 
 namespace gh {
@@ -45,7 +45,7 @@ class AppTest : public ::testing::Test {
     delete snapshot_;
   }
   static stages::RenderOptions Render(const fs::path& out, const std::string& seeds = "3,5",
-                              const std::string& yaws = "0,180") {
+                                      const std::string& yaws = "0,180") {
     stages::RenderOptions o;
     o.network = (*root_ / "run").string();
     o.seeds = seeds;

@@ -1,4 +1,6 @@
 // The templates stage end to end: meshes, manifest, preview, run record, determinism.
+#include "stages/templates.h"
+
 #include <gtest/gtest.h>
 
 #include <tuple>
@@ -9,7 +11,6 @@
 #include "base/log.h"
 #include "base/mesh.h"
 #include "io/formats.h"
-#include "stages/templates.h"
 #include "templates/procedural.h"
 #include "templates/texel_map.h"
 #include "test_util.h"

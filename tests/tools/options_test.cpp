@@ -1,11 +1,12 @@
 // Every option is declared once (base/options.h): each tool's --help lists a flag for every field
 // of its stage's options, with its unit; config-file keys are the same fields; flags win.
+#include "base/options.h"
+
 #include <gtest/gtest.h>
 
 #include <fstream>
 #include <string>
 
-#include "base/options.h"
 #include "stages/build_pca.h"
 #include "stages/capture.h"
 #include "stages/fit_hair.h"
