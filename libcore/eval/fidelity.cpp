@@ -6,6 +6,7 @@
 #include <random>
 #include <string>
 
+#include "base/fileio.h"
 #include "base/log.h"
 #include "base/rng.h"
 #include "eval/metrics.h"
