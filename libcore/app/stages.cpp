@@ -82,6 +82,24 @@ void MaybeEncodeVideo(const fs::path& frames_dir, const fs::path& video) {
   if (std::system(cmd.c_str()) != 0) LogWarn("ffmpeg failed; frames are in %s", frames_dir.c_str());
 }
 
+// What the metrics need of the render options.
+MetricsOptions MetricsOptionsOf(const RenderOptions& o) {
+  MetricsOptions m;
+  m.metrics = o.metrics;
+  m.out = o.out;
+  m.device = o.device;
+  m.trunc = o.trunc;
+  m.cfg = o.cfg;
+  m.data = o.data;
+  m.num_samples = o.num_samples;
+  m.feature_net = o.feature_net;
+  m.id_net = o.id_net;
+  m.eval_seeds = o.eval_seeds;
+  m.eval_cameras = o.eval_cameras;
+  m.metric_res = o.metric_res;
+  return m;
+}
+
 }  // namespace
 
 void RenderOptions::Check() const {
@@ -162,7 +180,7 @@ void RunRender(const RenderOptions& o) {
              MakeGrid(sheet_cells, static_cast<int>(yaws.size()), 2, 1.0f));
   if (o.viewer)
     WriteViewer(out_dir, "render", renderer.snapshot(), OrbitCamera(0, o.pitch), viewer_heads);
-  if (!o.metrics.empty()) RunMetrics(o, renderer);
+  if (!o.metrics.empty()) RunMetrics(MetricsOptionsOf(o), renderer);
   LogInfo("wrote %zu heads to %s (contact_sheet.png) in %s", seeds.size(), o.out.c_str(),
           FormatDuration(timer.Seconds()).c_str());
 }

@@ -3,24 +3,33 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "eval/metrics_options.h"
-
 namespace gh {
 
-// The view and output options, and (inherited) the evaluation's: out, trunc, cfg, device and the
-// metrics' own (eval/metrics_options.h).
-struct RenderOptions : MetricsOptions {
+struct RenderOptions {
   std::string network;                   // snapshot .pt, or a run folder (its newest snapshot)
   std::string seeds = "0-3";             // seeds of z (numpy RandomState), e.g. 0-99,120
+  std::string out = "out/render";        // output folder
+  double trunc = 0.7;                    // truncation psi toward the mean w (1 = none)
   std::string yaws = "0,45,90,135,180";  // degrees, 0 = frontal, views per seed
   int turntable = 0;                     // frames of a 360-degree turntable per seed (0 = none)
   double pitch = 0.0;                    // degrees, camera pitch of every view
   int res = 256;                         // pixels per side
+  double cfg = 1.0;                      // CFG factor omega of the hair branch (1 = conditional)
   bool ply = false;                      // write 3DGS .ply files (all, hair, face) per seed
   bool mesh = false;                     // write the hair and face meshes (OBJ) per seed
   bool viewer = false;                   // write viewer/index.html showing the .ply (implies ply)
   bool normals = true;                   // render the hair-mesh normal map per view
+  std::string device = "cpu";            // torch device: cpu, cuda or cuda:N (CUDA builds)
   int threads = 2;                       // CPU threads
+  // Evaluation (nothing is evaluated unless `metrics` names something).
+  std::string metrics;      // comma list of fid (all/front/back), fid_swap, fidelity, id
+  std::string data;         // teacher data set for FID reals ("" = render the teacher)
+  int num_samples = 500;    // generated and real images per distribution metric
+  std::string feature_net;  // TorchScript feature network (Inception for FID); "" = built-in
+  std::string id_net;       // TorchScript face-recognition network for `id`
+  std::string eval_seeds = "1000000-1000015";  // held-out subjects of `fidelity`
+  int eval_cameras = 4;                        // cameras per held-out subject (360-degree sampler)
+  int metric_res = 128;                        // pixels per side of the images the metrics see
   void Check() const;
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RenderOptions, network, seeds, out, trunc, yaws,
