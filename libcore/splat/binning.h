@@ -20,6 +20,22 @@ void BinSplats(const PassShape& shape, const Splat<T>* splats, const uint8_t* vi
                const T* features, const torch::TensorOptions& scalar_options, PhaseTimer* timer,
                ForwardState* state);
 
+// The binned splats as the pixel loops of both passes read them (views of ForwardState).
+template <typename T>
+struct BinnedSplats {
+  const T* params;         // [V,6] pixel mean x, y; conic a, b, c; opacity
+  const T* feats;          // [V,C+1] the features, then the camera depth
+  const int64_t* offsets;  // [B*tiles+1] each tile's range of the lists
+  const int32_t* lists;    // [pairs] compact ids, front to back
+  const uint8_t* rows;     // [pairs] first and last tile row reached, r0 | r1 << 3
+};
+template <typename T>
+BinnedSplats<T> ViewBinned(const ForwardState& state) {
+  return {state.compact_params.data_ptr<T>(), state.compact_features.data_ptr<T>(),
+          state.tile_offsets.data_ptr<int64_t>(), state.tile_lists.data_ptr<int32_t>(),
+          state.tile_rows.data_ptr<uint8_t>()};
+}
+
 // The tasks of the pixel loops: one row of tiles of one image each (b * tiles_y + tile row), so
 // that threads write disjoint stretches of the outputs (a tile row of 8 pixels is only part of a
 // cache line) and share fewer Gaussians. Those with the most pairs first, so that the forward's

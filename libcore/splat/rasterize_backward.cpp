@@ -26,11 +26,7 @@ constexpr int kGradParams = 6;  // gradient slots per Gaussian before the featur
 // What the tiles' backward reads: the forward pass's state and the output gradients.
 template <typename T>
 struct BackwardInputs {
-  const T* params;                  // [V,6] pixel mean x, y; conic a, b, c; opacity
-  const T* feats;                   // [V,C+1] the features, then the camera depth
-  const int64_t* offsets;           // [B*tiles+1] each tile's range of the lists
-  const int32_t* lists;             // [pairs] compact ids, front to back
-  const uint8_t* rows;              // [pairs] first and last tile row reached, r0 | r1 << 3
+  BinnedSplats<T> binned;
   const T* final_trans;             // [B,H,W]
   const int32_t* last_contributor;  // [B,H,W]
   const T* background;              // [B,C]
@@ -92,8 +88,8 @@ void BackwardTile(const PassShape& shape, const BackwardInputs<T>& in, int64_t b
   using I = typename Simd<T>::I;
   const int channels_ext = shape.channels_ext;
   const int64_t stride = kGradParams + channels_ext;
-  const T* params = in.params;
-  const T* feats = in.feats;
+  const T* params = in.binned.params;
+  const T* feats = in.binned.feats;
   alignas(64) T trans[kTilePixels];    // transmittance after the current Gaussian
   alignas(64) T final_t[kTilePixels];  // transmittance after the last one
   alignas(64) T g_a[kTilePixels];      // dL/d(alpha output)
@@ -110,8 +106,8 @@ void BackwardTile(const PassShape& shape, const BackwardInputs<T>& in, int64_t b
   const int x0 = (tile % shape.tiles_x) * kTile, y0 = (tile / shape.tiles_x) * kTile;
   const int32_t max_last = LoadTilePixels(shape, in, b, x0, y0, g_pix, final_t, trans, g_a, behind,
                                           last, row_last, g_bg_image);
-  const int32_t* list = in.lists + in.offsets[job];
-  const uint8_t* rows = in.rows + in.offsets[job];
+  const int32_t* list = in.binned.lists + in.binned.offsets[job];
+  const uint8_t* rows = in.binned.rows + in.binned.offsets[job];
   for (int32_t k = max_last; k >= 0; --k) {
     if (k >= kPrefetch) {
       __builtin_prefetch(params + kParams * int64_t(list[k - kPrefetch]));
@@ -277,11 +273,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
       GradOrZeros(grad_features_in, {batch, shape.height, shape.width, channels}, scalar_options);
   const torch::Tensor grad_alpha = GradOrZeros(grad_alpha_in, pixel_shape, scalar_options);
   const torch::Tensor grad_depth = GradOrZeros(grad_depth_in, pixel_shape, scalar_options);
-  const BackwardInputs<T> inputs{state.compact_params.data_ptr<T>(),
-                                 state.compact_features.data_ptr<T>(),
-                                 state.tile_offsets.data_ptr<int64_t>(),
-                                 state.tile_lists.data_ptr<int32_t>(),
-                                 state.tile_rows.data_ptr<uint8_t>(),
+  const BackwardInputs<T> inputs{ViewBinned<T>(state),
                                  state.final_transmittance.data_ptr<T>(),
                                  state.last_contributor.data_ptr<int32_t>(),
                                  in.background.data_ptr<T>(),
@@ -294,7 +286,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
   const int64_t stride = kGradParams + shape.channels_ext;
   std::vector<std::vector<T>> thread_grads(shape.threads);
   std::vector<std::vector<T>> thread_bg(shape.threads);
-  const std::vector<int64_t> row_jobs = RowJobsByWork(inputs.offsets, shape);
+  const std::vector<int64_t> row_jobs = RowJobsByWork(inputs.binned.offsets, shape);
   const int64_t num_row_jobs = static_cast<int64_t>(row_jobs.size());
 #pragma omp parallel num_threads(shape.threads)
   {

@@ -21,17 +21,6 @@
 namespace gh::splat {
 namespace {
 
-// The binned splats a tile's compositing reads (ForwardState).
-template <typename T>
-struct BinnedSplats {
-  const T* params;         // [V,6] pixel mean x, y; conic a, b, c; opacity
-  const T* feats;          // [V,C+1] the features, then the camera depth
-  const int64_t* offsets;  // [B*tiles+1] each tile's range of the lists
-  const int32_t* lists;    // [pairs] compact ids, front to back
-  const uint8_t* rows;     // [pairs] first and last tile row reached, r0 | r1 << 3
-  const T* background;     // [B,C]
-};
-
 // Per-pixel outputs, [B,H,W] each (features [B,H,W,C]).
 template <typename T>
 struct ForwardPixels {
@@ -45,8 +34,8 @@ struct ForwardPixels {
 // Composites tile `tile` of image b front to back into `out`. acc: [C+1][64] scratch for the
 // accumulated weight * feature of the tile's pixels.
 template <typename T>
-void CompositeTile(const PassShape& shape, const BinnedSplats<T>& in, int64_t b, int tile, T* acc,
-                   const ForwardPixels<T>& out) {
+void CompositeTile(const PassShape& shape, const BinnedSplats<T>& in, const T* background,
+                   int64_t b, int tile, T* acc, const ForwardPixels<T>& out) {
   using V = typename Simd<T>::V;
   using I = typename Simd<T>::I;
   const int channels = shape.channels, channels_ext = shape.channels_ext;
@@ -127,7 +116,7 @@ void CompositeTile(const PassShape& shape, const BinnedSplats<T>& in, int64_t b,
       if (SumLanes(still) == T(0)) break;
     }
   }
-  const T* bg = in.background + b * channels;
+  const T* bg = background + b * channels;
   T* out_features = out.features;
   for (int p = 0; p < kTilePixels; ++p) {
     const int x = x0 + p % kTile, y = y0 + p / kTile;
@@ -192,10 +181,8 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
   const ForwardPixels<T> out{
       result.features.data_ptr<T>(), result.alpha.data_ptr<T>(), result.depth_sum.data_ptr<T>(),
       state.final_transmittance.data_ptr<T>(), state.last_contributor.data_ptr<int32_t>()};
-  const BinnedSplats<T> binned{
-      state.compact_params.data_ptr<T>(),     state.compact_features.data_ptr<T>(),
-      state.tile_offsets.data_ptr<int64_t>(), state.tile_lists.data_ptr<int32_t>(),
-      state.tile_rows.data_ptr<uint8_t>(),    in.background.data_ptr<T>()};
+  const BinnedSplats<T> binned = ViewBinned<T>(state);
+  const T* background = in.background.data_ptr<T>();
   const std::vector<int64_t> row_jobs = RowJobsByWork(binned.offsets, shape);
   const int64_t num_row_jobs = static_cast<int64_t>(row_jobs.size());
   timer.Mark("out_alloc");
@@ -207,7 +194,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
       const int64_t b = row_jobs[rank] / shape.tiles_y;
       const int row_first = static_cast<int>(row_jobs[rank] % shape.tiles_y) * shape.tiles_x;
       for (int tile = row_first; tile < row_first + shape.tiles_x; ++tile) {
-        CompositeTile(shape, binned, b, tile, acc.data(), out);
+        CompositeTile(shape, binned, background, b, tile, acc.data(), out);
       }
     }
   }

@@ -141,17 +141,22 @@ TEST(SplatRender, GradientsMatchFiniteDifferencesForEveryInput) {
   }
 }
 
+// The fast renderer's outputs of a double scene against the dense reference renderer's.
+void ExpectOutputsMatchReference(const Scene& scene, uint32_t seed) {
+  const RenderOutput fast = Render(scene);
+  const test::ReferenceOutput ref =
+      ReferenceRender(scene.means, scene.quats, scene.scales, scene.opacities, scene.features,
+                      scene.world_from_cam, scene.k_norm, scene.background, scene.settings);
+  EXPECT_LT(MaxAbs(fast.features - ref.features), 1e-10) << seed;
+  EXPECT_LT(MaxAbs(fast.alpha - ref.alpha), 1e-10) << seed;
+  EXPECT_LT(MaxAbs(fast.depth - ref.depth), 1e-9) << seed;
+  EXPECT_GT(ref.alpha.max().item<double>(), 0.9) << seed;  // the scene covers something
+}
+
 TEST(SplatRender, FastMatchesReferenceInDouble) {
   for (uint32_t seed : {1u, 2u, 3u}) {
     const Scene scene = RandomScene(seed, 2, 60, 4, 37, 27);
-    const RenderOutput fast = Render(scene);
-    const test::ReferenceOutput ref =
-        ReferenceRender(scene.means, scene.quats, scene.scales, scene.opacities, scene.features,
-                        scene.world_from_cam, scene.k_norm, scene.background, scene.settings);
-    EXPECT_LT(MaxAbs(fast.features - ref.features), 1e-10) << seed;
-    EXPECT_LT(MaxAbs(fast.alpha - ref.alpha), 1e-10) << seed;
-    EXPECT_LT(MaxAbs(fast.depth - ref.depth), 1e-9) << seed;
-    EXPECT_GT(ref.alpha.max().item<double>(), 0.9);  // the scene covers something
+    ExpectOutputsMatchReference(scene, seed);
 
     const Loss loss(scene, seed + 100);
     const auto g_fast = FastGradients(scene, loss);
@@ -172,14 +177,7 @@ TEST(SplatRender, LargeElongatedGaussiansMatchReference) {
     torch::manual_seed(seed);
     scene.scales = scene.scales * torch::tensor({12.0, 1.0, 4.0}, torch::kFloat64) *
                    (0.5 + torch::rand({1, 40, 1}, torch::kFloat64));
-    const RenderOutput fast = Render(scene);
-    const test::ReferenceOutput ref =
-        ReferenceRender(scene.means, scene.quats, scene.scales, scene.opacities, scene.features,
-                        scene.world_from_cam, scene.k_norm, scene.background, scene.settings);
-    EXPECT_LT(MaxAbs(fast.features - ref.features), 1e-10) << seed;
-    EXPECT_LT(MaxAbs(fast.alpha - ref.alpha), 1e-10) << seed;
-    EXPECT_LT(MaxAbs(fast.depth - ref.depth), 1e-9) << seed;
-    EXPECT_GT(ref.alpha.max().item<double>(), 0.9);
+    ExpectOutputsMatchReference(scene, seed);
     const Loss loss(scene, seed + 200);
     const auto g_fast = FastGradients(scene, loss);
     const auto g_ref = ReferenceGradients(scene, loss);
