@@ -207,6 +207,18 @@ GeneratorImpl::GeneratorImpl(const GeneratorConfig& config, const GeneratorAsset
   };
   config_.face_scale_init_mm = resolve(assets.face_texels.spacing_mm, face_scale_logit);
   config_.hair_scale_init_mm = resolve(assets.hair_texels.spacing_mm, hair_scale_logit);
+  // The UV layouts ride along for exports (ignored by the networks).
+  auto uv_layout = [](const TriMesh& m, torch::Tensor* coords, torch::Tensor* index) {
+    if (!m.HasUvs()) return;
+    *coords = torch::empty({m.uvs.rows(), 2}, torch::kFloat64);
+    *index = torch::empty({m.face_uvs.rows(), 3}, torch::kInt64);
+    for (Eigen::Index i = 0; i < m.uvs.rows(); ++i)
+      for (int k = 0; k < 2; ++k) (*coords)[i][k] = m.uvs(i, k);
+    for (Eigen::Index f = 0; f < m.face_uvs.rows(); ++f)
+      for (int k = 0; k < 3; ++k) (*index)[f][k] = static_cast<int64_t>(m.face_uvs(f, k));
+  };
+  uv_layout(assets.face_template, &face_uv_coords, &face_uv_index);
+  uv_layout(assets.hair_template, &hair_uv_coords, &hair_uv_index);
 }
 
 void GeneratorImpl::Build() {

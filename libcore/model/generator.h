@@ -152,6 +152,10 @@ class GeneratorImpl : public torch::nn::Module {
   torch::Tensor face_vertices, face_faces, hair_faces, hair_mean, hair_basis, theta_scale;
   torch::Tensor face_texel_index, face_corner_ids, face_bary, face_uv, face_frame_quats;
   torch::Tensor hair_texel_index, hair_corner_ids, hair_bary, hair_uv;
+  // The templates' UV layouts, for exported meshes: uv [U,2] float64 and the uv index of each face
+  // corner [F,3] int64. Not module buffers (the weights and older snapshots stay as they are):
+  // snapshots hold them as entries of their own. Undefined when unknown.
+  torch::Tensor face_uv_coords, face_uv_index, hair_uv_coords, hair_uv_index;
   // Per-texel initial scale as a logit of scale / scale_cap ([N]).
   torch::Tensor face_scale_logit, hair_scale_logit;
   // Learned raw textures [14, T, T] added to the synthesis outputs (undefined unless texture_bias),

@@ -124,8 +124,27 @@ void HeadRenderer::ReadTemplates() {
       for (int k = 0; k < 3; ++k) m.faces(i, k) = static_cast<int>(fa[i][k]);
     return m;
   };
+  // The UV layouts, when the snapshot has them (exported meshes keep the templates' UVs).
+  auto add_uvs = [](TriMesh* m, const torch::Tensor& coords, const torch::Tensor& index) {
+    if (!coords.defined() || !index.defined() || index.size(0) != m->NumFaces()) return;
+    const torch::Tensor c = coords.to(torch::kCPU, torch::kFloat64).contiguous();
+    const torch::Tensor f = index.to(torch::kCPU, torch::kInt64).contiguous();
+    if (c.dim() != 2 || c.size(1) != 2 || f.dim() != 2 || f.size(1) != 3) return;
+    if (f.numel() > 0 && (f.min().item<int64_t>() < 0 || f.max().item<int64_t>() >= c.size(0)))
+      return;  // a corrupt layout is dropped, not followed
+    m->uvs.resize(c.size(0), 2);
+    m->face_uvs.resize(f.size(0), 3);
+    auto ca = c.accessor<double, 2>();
+    auto fa = f.accessor<int64_t, 2>();
+    for (int64_t i = 0; i < c.size(0); ++i)
+      for (int k = 0; k < 2; ++k) m->uvs(i, k) = ca[i][k];
+    for (int64_t i = 0; i < f.size(0); ++i)
+      for (int k = 0; k < 3; ++k) m->face_uvs(i, k) = static_cast<int>(fa[i][k]);
+  };
   face_template_ = to_mesh(generator_->face_vertices, generator_->face_faces);
   hair_template_ = to_mesh(generator_->hair_mean, generator_->hair_faces);
+  add_uvs(&face_template_, generator_->face_uv_coords, generator_->face_uv_index);
+  add_uvs(&hair_template_, generator_->hair_uv_coords, generator_->hair_uv_index);
 }
 
 std::pair<torch::Tensor, torch::Tensor> HeadRenderer::MapSeeds(const std::vector<uint32_t>& seeds,

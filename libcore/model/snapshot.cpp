@@ -3,9 +3,8 @@
 #include <regex>
 
 #include "base/error.h"
-#include "model/snapshot_io.h"
-
 #include "io/formats.h"
+#include "model/snapshot_io.h"
 namespace gh::model {
 
 namespace {
@@ -62,6 +61,14 @@ TrainState ReadTraining(torch::serialize::InputArchive& archive, const TrainNetw
   return st;
 }
 
+// The generator's UV layout tensors and their snapshot entry names.
+std::vector<std::pair<std::string, torch::Tensor*>> UvLayoutEntries(GeneratorImpl& g) {
+  return {{"face_uv_coords", &g.face_uv_coords},
+          {"face_uv_index", &g.face_uv_index},
+          {"hair_uv_coords", &g.hair_uv_coords},
+          {"hair_uv_index", &g.hair_uv_index}};
+}
+
 }  // namespace
 
 void SaveSnapshot(const fs::path& path, const TrainNetworks& nets, const TrainState& st,
@@ -83,6 +90,10 @@ void SaveSnapshot(const fs::path& path, const TrainNetworks& nets, const TrainSt
   archive.write("G", ga);
   archive.write("G_ema", ea);
   archive.write("D", da);
+  // The templates' UV layouts (exported meshes keep them); a snapshot without them still loads.
+  for (const auto& [name, t] : UvLayoutEntries(*nets.g_ema)) {
+    if (t->defined()) archive.write(name, *t);
+  }
   archive.write("G_opt", goa);
   archive.write("D_opt", doa);
   WriteArchiveAtomic(path.string(), archive);
@@ -131,6 +142,10 @@ Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& d
     throw InputError(snapshot_path, "corrupt snapshot (" + OneLine(e) + ")");
   }
   ValidateLoadedGenerator(*g, snapshot_path);
+  for (const auto& [name, t] : UvLayoutEntries(*g)) {
+    torch::Tensor stored;
+    if (archive.try_read(name, stored)) *t = stored;
+  }
   g->to(device);
   g->eval();
   return g;

@@ -12,6 +12,7 @@
 #include "base/log.h"
 #include "base/mesh.h"
 #include "geom/pca.h"
+#include "io/formats.h"
 #include "model/train.h"
 #include "stages/teacher.h"
 

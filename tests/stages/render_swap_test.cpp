@@ -108,6 +108,25 @@ TEST_F(AppTest, RenderWritesEveryOutputWithTheRightSizesAndRanges) {
     EXPECT_EQ(all.size(), hair.size() + face.size());
     const TriMesh hair_mesh = ReadMesh((s / "hair_mesh.obj").string());
     EXPECT_EQ(TopologyHash(hair_mesh), TopologyHash(test::TestHairTemplate()));
+    // The exported meshes keep the templates' UV layouts, corner by corner.
+    for (const auto& [file, tmpl] :
+         {std::pair<std::string, TriMesh>{"hair_mesh.obj", test::TestHairTemplate()},
+          {"face_mesh.obj", test::TestFaceTemplate()}}) {
+      const TriMesh exported = ReadMesh((s / file).string());
+      ASSERT_TRUE(tmpl.HasUvs());
+      ASSERT_TRUE(exported.HasUvs()) << file;
+      ASSERT_EQ(exported.NumFaces(), tmpl.NumFaces()) << file;
+      double worst = 0.0;
+      for (int f = 0; f < tmpl.NumFaces(); ++f) {
+        for (int k = 0; k < 3; ++k) {
+          worst = std::max(
+              worst, (exported.uvs.row(exported.face_uvs(f, k)) - tmpl.uvs.row(tmpl.face_uvs(f, k)))
+                         .cwiseAbs()
+                         .maxCoeff());
+        }
+      }
+      EXPECT_LT(worst, 1e-6) << file;
+    }
   }
   const Image sheet = ReadImage((dir.path() / "contact_sheet.png").string());
   EXPECT_GT(sheet.width, 2 * 40);

@@ -10,6 +10,7 @@
 #include "base/image.h"
 #include "base/mesh.h"
 #include "base/raster.h"
+#include "io/formats.h"
 
 namespace gh {
 
