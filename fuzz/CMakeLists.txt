@@ -1,5 +1,7 @@
 # libFuzzer targets for every parser (issue 22), built only with -DGH_FUZZ=ON by clang, in a build
 # folder of their own (the parsers are compiled here with the sanitizers; nothing else is built):
+# PNG/EXR, .npy, KRT, OBJ, mesh and Gaussian .ply, config files, manifests, dataset.json
+# (parser_fuzz.cpp), pca folders and snapshots (model_fuzz.cpp, with LibTorch).
 #   CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -G Ninja -DGH_FUZZ=ON
 #   ninja -C build-fuzz && ctest --test-dir build-fuzz
 # README.md ("Fuzzing") says how to run one target for longer.
@@ -39,13 +41,11 @@ target_link_libraries(gh_fuzz_parsers PUBLIC Eigen3::Eigen nlohmann_json::nlohma
                                              OpenMeshCore)
 
 # The pca folder and snapshot readers need LibTorch (linked as it is, without instrumentation);
-# the sources they call are compiled here with the sanitizers.
+# the sources they call are compiled here with the sanitizers, the renderers are stand-ins.
 add_library(gh_fuzz_model STATIC
-    ${lib}/geom/mesh_raster.cpp ${lib}/geom/mesh_raster_cuda.cpp ${lib}/geom/pca.cpp
-    ${lib}/model/generator.cpp ${lib}/model/snapshot_io.cpp ${lib}/model/stylegan.cpp
-    ${lib}/splat/kernel.cpp ${lib}/splat/projection.cpp ${lib}/splat/render.cpp
-    ${lib}/splat/render_cuda.cpp ${lib}/templates/texel_map.cpp)
-target_link_libraries(gh_fuzz_model PUBLIC gh_fuzz_parsers ${TORCH_LIBRARIES} OpenMP::OpenMP_CXX)
+    ${lib}/geom/pca.cpp ${lib}/model/generator.cpp ${lib}/model/snapshot_io.cpp
+    ${lib}/model/stylegan.cpp ${lib}/templates/texel_map.cpp render_stubs.cpp)
+target_link_libraries(gh_fuzz_model PUBLIC gh_fuzz_parsers ${TORCH_LIBRARIES})
 
 add_executable(gh_fuzz_make_seeds make_seeds.cpp)
 target_link_libraries(gh_fuzz_make_seeds PRIVATE gh_fuzz_model)

@@ -35,8 +35,8 @@ TempDir::~TempDir() {
 
 SmallTmpfs::SmallTmpfs(int size_kb, bool read_only) {
   const std::string options = "size=" + std::to_string(size_kb) + "k";
-  if (::mount("tmpfs", dir_.path().c_str(), "tmpfs", read_only ? MS_RDONLY : 0,
-              options.c_str()) == 0) {
+  if (::mount("tmpfs", dir_.path().c_str(), "tmpfs", read_only ? MS_RDONLY : 0, options.c_str()) ==
+      0) {
     mounted_ = true;
   } else {
     why_ = std::string("cannot mount a tmpfs to fill (needs root): ") + std::strerror(errno);
@@ -91,21 +91,27 @@ std::map<std::string, std::string> FolderFiles(const std::filesystem::path& dir)
 }
 
 namespace {
+// The files of `dir` but temporaries; those whose names contain one of `varying` with no bytes.
 std::map<std::string, std::string> Compared(const std::filesystem::path& dir,
                                             const std::vector<std::string>& varying) {
   std::map<std::string, std::string> files = FolderFiles(dir);
   for (auto it = files.begin(); it != files.end();) {
-    bool skip = false;
-    for (const std::string& part : varying)
-      skip = skip || it->first.find(part) != std::string::npos;
-    it = skip ? files.erase(it) : std::next(it);
+    if (it->first.find(".tmp") != std::string::npos) {
+      it = files.erase(it);
+      continue;
+    }
+    for (const std::string& part : varying) {
+      if (it->first.find(part) != std::string::npos) it->second.clear();
+    }
+    ++it;
   }
   return files;
 }
 }  // namespace
 
 int ExpectRerunAfterEveryKillIsWhole(const std::string& command, const std::filesystem::path& out,
-                                     const std::vector<std::string>& varying) {
+                                     const std::vector<std::string>& varying,
+                                     bool temporaries_removed) {
   if (KilledAtRename(1).empty()) return 0;
   std::string log;
   std::filesystem::remove_all(out);
@@ -117,16 +123,16 @@ int ExpectRerunAfterEveryKillIsWhole(const std::string& command, const std::file
     std::filesystem::remove_all(out);
     if (RunCommand(KilledAtRename(n) + command, &log) == 0) break;
     ++killed;
-    EXPECT_EQ(RunCommand(command, &log), 0) << "rerun after a kill at rename " << n << ": " << log;
-    EXPECT_EQ(CountTempFiles(out), 0) << "after a kill at rename " << n;
+    const std::string after = " after a kill at rename " + std::to_string(n);
+    EXPECT_EQ(RunCommand(command, &log), 0) << "rerun" << after << ": " << log;
+    if (temporaries_removed) EXPECT_EQ(CountTempFiles(out), 0) << after;
     const std::map<std::string, std::string> rerun = Compared(out, varying);
     for (const auto& [name, bytes] : whole) {
       const auto it = rerun.find(name);
       EXPECT_TRUE(it != rerun.end() && it->second == bytes)
-          << name << (it == rerun.end() ? " missing" : " differs") << " after a kill at rename "
-          << n;
+          << name << (it == rerun.end() ? " missing" : " differs") << after;
     }
-    EXPECT_EQ(rerun.size(), whole.size()) << "after a kill at rename " << n;
+    EXPECT_EQ(rerun.size(), whole.size()) << after;
   }
   return killed;
 }

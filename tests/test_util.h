@@ -23,8 +23,9 @@ class TempDir {
   std::filesystem::path path_;
 };
 
-// A small tmpfs mounted on a fresh folder, to run writers against a full (or read-only) disk. Mounting needs root
-// (CAP_SYS_ADMIN); when it fails, mounted() is false and why() says so, for GTEST_SKIP().
+// A small tmpfs mounted on a fresh folder, to run writers against a full (or read-only) disk.
+// Mounting needs root (CAP_SYS_ADMIN); when it fails, mounted() is false and why() says so, for
+// GTEST_SKIP().
 class SmallTmpfs {
  public:
   explicit SmallTmpfs(int size_kb, bool read_only = false);
@@ -55,11 +56,13 @@ std::map<std::string, std::string> FolderFiles(const std::filesystem::path& dir)
 
 // The kill test of a stage (issue 22): runs `command` (which writes into the folder `out`) once
 // unbroken, then, for n = 1, 2, ... until a run is not killed: from an empty `out`, killed at its
-// n-th rename, then rerun. Each rerun must exit 0, leave no temporary file and give the unbroken
-// run's files, byte for byte (but for those whose names contain one of `varying`: run records
-// hold times). Returns the number of kills (0 when strace is missing: callers skip).
+// n-th rename, then rerun. Each rerun must exit 0 and give the unbroken run's files (temporaries
+// aside), byte for byte but for those whose names contain one of `varying` (run records hold
+// times), which need only exist; with `temporaries_removed` no temporary may be left. Returns the
+// number of kills (0 when strace is missing: callers skip).
 int ExpectRerunAfterEveryKillIsWhole(const std::string& command, const std::filesystem::path& out,
-                                     const std::vector<std::string>& varying = {".run.json"});
+                                     const std::vector<std::string>& varying = {".run.json"},
+                                     bool temporaries_removed = true);
 
 // A PNG file's bytes with the width and height of its IHDR chunk replaced (and its CRC fixed).
 std::string PatchPngSize(std::string png, uint32_t width, uint32_t height);

@@ -11,6 +11,7 @@
 #include <random>
 #include <regex>
 #include <sstream>
+#include <vector>
 
 #include "base/error.h"
 
@@ -106,15 +107,31 @@ void RequireWritableDir(const fs::path& dir, const std::string& option) {
   if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) {
     throw OptionError(option, dir.string() + " exists and is not a folder");
   }
+  // The folders made for the probe go again: a stage that then refuses its inputs leaves nothing.
+  std::vector<fs::path> made;
+  for (fs::path p = dir; !p.empty() && !fs::exists(p, ec); p = p.parent_path()) {
+    made.push_back(p);
+    if (p == p.parent_path()) break;
+  }
+  auto remove_made = [&] {
+    for (const fs::path& p : made) fs::remove(p, ec);  // deepest first; only if still empty
+  };
   fs::create_directories(dir, ec);
-  if (ec) throw OptionError(option, "cannot create folder " + dir.string() + ": " + ec.message());
+  if (ec) {
+    const std::string why = ec.message();
+    remove_made();
+    throw OptionError(option, "cannot create folder " + dir.string() + ": " + why);
+  }
   const fs::path probe = dir / (".write-probe.tmp" + std::to_string(getpid()) + "_0");
   const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) {
-    throw OptionError(option, "folder " + dir.string() + " is not writable: " + ErrnoText(errno));
+    const std::string why = ErrnoText(errno);
+    remove_made();
+    throw OptionError(option, "folder " + dir.string() + " is not writable: " + why);
   }
   ::close(fd);
   fs::remove(probe, ec);
+  remove_made();
 }
 
 void WriteAtomic(const fs::path& path,

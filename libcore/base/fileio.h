@@ -27,8 +27,9 @@ bool IsTempName(const fs::path& path);
 // Removes the temporaries in `dir` (not recursive) whose writing process no longer runs, so a
 // killed run's leftovers go at the next start; returns how many were removed.
 int RemoveStaleTemps(const fs::path& dir);
-// Creates `dir` if needed and proves it writable by creating and removing a probe file, so a
-// stage finds an impossible --out before its work, not after. Throws OptionError on `option`.
+// Proves `dir` can be made and written (creating it and a probe file, then removing both, and
+// the parent folders it made), so a stage finds an impossible --out before its work, not after,
+// and leaves nothing behind when it then refuses its inputs. Throws OptionError on `option`.
 void RequireWritableDir(const fs::path& dir, const std::string& option);
 
 // A digest of a file's bytes (its size and FNV-1a 64, "<size>:<hex>"), which a stage's manifest

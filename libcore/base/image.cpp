@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <fstream>
 #include <memory>
 
 #include "base/error.h"
@@ -20,8 +22,46 @@ namespace {
 constexpr int64_t kMaxImageSide = 32768;
 constexpr int64_t kMaxImageValues = int64_t{1} << 28;
 
+// OpenEXR allocates (and clears) each header attribute at its declared size before reading it: a
+// 400-byte file declaring a 1.8 GB attribute took over a minute (found by fuzz_exr). Each size is
+// checked against the bytes left in the file first; other damage is left to OpenEXR.
+void CheckExrAttributeSizes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  unsigned char head[8];
+  if (!in.read(reinterpret_cast<char*>(head), 8) || std::memcmp(head, "\x76\x2f\x31\x01", 4) != 0)
+    return;
+  std::error_code ec;
+  const auto file_bytes = static_cast<int64_t>(fs::file_size(path, ec));
+  if (ec) return;
+  const bool multipart = head[5] & 0x10;  // version flag 0x1000
+  auto read_name = [&](std::string* s) {
+    return static_cast<bool>(std::getline(in, *s, '\0')) && s->size() < 256;
+  };
+  std::string name, type;
+  for (int attributes = 0; attributes < 100000; ++attributes) {
+    if (!read_name(&name)) return;
+    if (name.empty()) {  // end of a part's header; a multi-part file ends with an empty one
+      if (!multipart || in.peek() == 0 || !in) return;
+      continue;
+    }
+    unsigned char size_bytes[4];
+    if (!read_name(&type) || !in.read(reinterpret_cast<char*>(size_bytes), 4)) return;
+    const int64_t size =
+        static_cast<int32_t>(size_bytes[0] | size_bytes[1] << 8 | size_bytes[2] << 16 |
+                             static_cast<uint32_t>(size_bytes[3]) << 24);
+    const int64_t left = file_bytes - static_cast<int64_t>(in.tellg());
+    if (size < 0 || size > left) {
+      throw InputError(path, "EXR header attribute '" + name + "' claims " + std::to_string(size) +
+                                 " bytes, " + std::to_string(left) +
+                                 " are left in the file (truncated or corrupt)");
+    }
+    in.seekg(size, std::ios::cur);
+  }
+}
+
 std::unique_ptr<OIIO_ns::ImageInput> OpenImage(const std::string& path, const char* what) {
   RequireFile(path, what);
+  CheckExrAttributeSizes(path);
   auto in = OIIO_ns::ImageInput::open(path);
   if (!in) throw InputError(path, "cannot read image (" + OIIO_ns::geterror() + ")");
   const OIIO_ns::ImageSpec& spec = in->spec();

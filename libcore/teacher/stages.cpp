@@ -208,6 +208,7 @@ void RunCapture(const CaptureOptions& o) {
           first + num - 1, o.subjects, shard_index, shard_count, o.cameras, o.distance, o.res,
           o.res);
   Progress progress("capture views", static_cast<long>(num) * o.cameras);
+  RemoveStaleTemps(o.out);  // a killed run's temporaries (set manifest, preview, run record)
   std::vector<Image> preview_cells;
   const int preview_rows = std::min(o.subjects, 4);
   const int preview_res = std::min(o.res, 160);
@@ -241,6 +242,7 @@ void RunCapture(const CaptureOptions& o) {
       }
     }
     fs::create_directories(dir / "seg");
+    for (const fs::path& d : {dir, dir / "seg"}) RemoveStaleTemps(d);  // a killed run's temporaries
     TeacherRenderSettings settings;
     settings.antialias = o.antialias;
     settings.shade = false;

@@ -78,6 +78,7 @@ void RunTemplates(const TemplatesOptions& options) {
   Timer timer;
   const fs::path out(options.out);
   fs::create_directories(out);
+  RemoveStaleTemps(out);  // a killed run's temporary files
 
   Progress progress("templates", 2);
   LogInfo("building the face template (implicit head, isotropic remeshing, ARAP UVs)");

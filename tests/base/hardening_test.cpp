@@ -137,6 +137,22 @@ TEST(HeaderLimits, HugeImageNpyAndShapeDigitsAreInputErrors) {
   }
 }
 
+// An EXR header attribute that claims more bytes than the file holds (fuzz_exr: OpenEXR allocated
+// and cleared 1.8 GB for a 389-byte file, over a minute): refused before OpenEXR reads it.
+TEST(HeaderLimits, ExrAttributeBeyondTheFileIsAnInputError) {
+  test::TempDir dir;
+  WriteImage((dir / "a.exr").string(), Image(4, 3, 3, 0.5f));
+  EXPECT_EQ(ReadImage((dir / "a.exr").string()).width, 4);
+  std::string exr = ReadRaw(dir / "a.exr");
+  const std::string attribute = std::string("screenWindowWidth") + '\0' + "float" + '\0';
+  const size_t at = exr.find(attribute);
+  ASSERT_NE(at, std::string::npos);
+  for (int k = 0; k < 4; ++k) exr[at + attribute.size() + k] = "\x04\x00\x00\x6e"[k];
+  WriteRaw(dir / "b.exr", exr);
+  ExpectRefused(dir / "b.exr", "screenWindowWidth' claims 1845493764 bytes",
+                [&] { ReadImage((dir / "b.exr").string()); });
+}
+
 TEST(Config, JsonArrayIsRefused) {
   test::TempDir dir;
   WriteRaw(dir / "c.json", "[{\"seed\": 3}]");

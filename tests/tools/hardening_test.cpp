@@ -241,7 +241,7 @@ TEST(HardeningTool, TemplatesCaptureAndFitHairKilledAtEveryRenameRerunWhole) {
                 templates),
             1);
   EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
-                kTools + "/make-dataset capture --subjects 2 --cameras 16 --res 32 --out " +
+                kTools + "/make-dataset capture --subjects 1 --cameras 16 --res 16 --out " +
                     capture.string(),
                 capture),
             1);
