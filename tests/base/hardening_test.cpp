@@ -129,7 +129,7 @@ TEST(HeaderLimits, HugeImageNpyAndShapeDigitsAreInputErrors) {
   std::string npy = ReadRaw(dir / "a.npy");
   const size_t at = npy.find("(2,");
   ASSERT_NE(at, std::string::npos);
-  for (const std::string& digits : {"99999999999999999999999", "4611686018427387904"}) {
+  for (const char* digits : {"99999999999999999999999", "4611686018427387904"}) {
     std::string bad = npy;
     bad.replace(at + 1, 1, digits);
     WriteRaw(dir / "b.npy", bad);
@@ -174,8 +174,14 @@ TEST(TempFiles, StaleOnesAreRecognisedAndRemoved) {
   EXPECT_TRUE(fs::exists(dir / "c.ply"));
   WriteRaw(dir / "file", "x");
   EXPECT_THROW(RequireWritableDir(dir / "file", "out"), OptionError);
+  // A folder that can be made passes, and is not left behind (a stage that then refuses its
+  // inputs leaves nothing); one below a file is refused.
   RequireWritableDir(dir / "new" / "sub", "out");
-  EXPECT_TRUE(fs::is_directory(dir / "new" / "sub"));
+  EXPECT_FALSE(fs::exists(dir / "new"));
+  EXPECT_THROW(RequireWritableDir(dir / "file" / "sub", "out"), OptionError);
+  fs::create_directories(dir / "old");
+  RequireWritableDir(dir / "old", "out");
+  EXPECT_TRUE(fs::is_directory(dir / "old"));
 }
 
 // Every writer on a full disk: an Error naming the final path and the reason, no temporary

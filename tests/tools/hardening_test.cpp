@@ -53,6 +53,9 @@ TEST(HardeningTool, FitHairRefusesUnusableCamerasAtOnce) {
       {"world units from the head",
        [](std::vector<KrtCamera>* c) { (*c)[1].cam_from_world(2, 3) = 18446744073709551616.0; }},
       {"focal lengths", [](std::vector<KrtCamera>* c) { (*c)[0].k_pixels.setZero(); }},
+      {"focal lengths", [](std::vector<KrtCamera>* c) { (*c)[1].k_pixels(0, 0) *= -1; }},
+      {"from the head centre",
+       [](std::vector<KrtCamera>* c) { (*c)[2].cam_from_world.col(3).setZero(); }},
       {"distortion", [](std::vector<KrtCamera>* c) { (*c)[2].distortion[1] = -0.1; }},
       {"appears twice", [](std::vector<KrtCamera>* c) { (*c)[3].name = (*c)[0].name; }},
       {"not a rotation",
@@ -143,12 +146,15 @@ TEST(HardeningTool, BuildPcaIgnoresTemporariesAndRefusesBrokenFitsQuickly) {
   ASSERT_EQ(Tool(args, &out), 0) << out;
   EXPECT_EQ(ReadJson(dir / "pca" / "pca.json").at("num_subjects").get<int>(), 3);
   const std::string full = ReadText(dir / "fits" / "s2.ply");
+  const std::string triangle =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
   const std::vector<std::pair<std::string, std::string>> broken = {
       {full.substr(0, full.find("end_header") / 2), "end_header"},  // cut inside the header
-      {"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-       "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
-       "0 0 0\n1 zero 0\n0 1 0\n3 0 1 2\n",
-       "not a number"},
+      {triangle + "0 0 0\n1 zero 0\n0 1 0\n3 0 1 2\n", "not a number"},
+      // A vertex of 1e30 entered the PCA; an index past the vertices was dropped by OpenMesh.
+      {triangle + "0 0 0\n1e30 0 0\n0 1 0\n3 0 1 2\n", "beyond"},
+      {triangle + "0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", "out of range"},
       {"ply\nformat binary_little_endian 1.0\nelement vertex 999999999\nproperty float x\n"
        "property float y\nproperty float z\nend_header\n",
        "claims"},
