@@ -487,8 +487,8 @@ void RunMerge(const MergeOptions& o) {
       tmp / "manifest.json",
       MakeDatasetManifest(ref.data.resolution, ref_teacher, ShardJson(0, 1, 0, total), entries,
                           total, subjects, ref.data.has_masks, ref.data.has_segs));
+  WriteRunRecord(tmp, "make-dataset-merge", Json(o));  // inside: a kill after Publish leaves all
   staging.Publish();
-  WriteRunRecord(o.out, "make-dataset-merge", Json(o));
   LogInfo("merged %zu shards (%d subjects, %zu images) into %s in %s", shards.size(), total,
           entries.size(), o.out.c_str(), FormatDuration(timer.Seconds()).c_str());
 }
@@ -705,8 +705,8 @@ void RunImport(const ImportOptions& o) {
   WriteJsonAtomic(tmp / "manifest.json",
                   MakeDatasetManifest(width, teacher, ShardJson(0, 1, 0, num_latents), entries,
                                       num_latents, subjects, true, has_segs));
+  WriteRunRecord(tmp, "make-dataset-import", Json(o));  // inside: a kill after Publish leaves all
   staging.Publish();
-  WriteRunRecord(o.out, "make-dataset-import", Json(o));
   LogInfo("imported %zu images (%d latents, %d views each) into %s in %s", entries.size(),
           num_latents, views, o.out.c_str(), FormatDuration(timer.Seconds()).c_str());
 }

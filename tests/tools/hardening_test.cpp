@@ -252,8 +252,10 @@ TEST(HardeningTool, TemplatesCaptureAndFitHairKilledAtEveryRenameRerunWhole) {
                 capture),
             1);
   WriteFitInputs(dir.path());
+  // The fit report holds the fit's time: it need only exist.
   EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
-                kTools + "/" + FitArgs(dir.path(), dir / "fit" / "fit.ply"), dir / "fit"),
+                kTools + "/" + FitArgs(dir.path(), dir / "fit" / "fit.ply"), dir / "fit",
+                {".run.json", ".fit.json"}),
             1);
 }
 
