@@ -168,7 +168,8 @@ int ValidateImportFiles(const ImportSources& o, std::vector<ImportItem>& items) 
 
 }  // namespace
 
-ImportSummary ImportRenders(const ImportSources& o, const std::string& out) {
+ImportSummary ImportRenders(const ImportSources& o, const std::string& out,
+                            const std::function<void(const fs::path&)>& finish) {
   RequireDir(o.images, "images folder");
   if (!o.masks.empty()) RequireDir(o.masks, "masks folder");
   if (!o.segs.empty()) RequireDir(o.segs, "segmentations folder");
@@ -242,6 +243,7 @@ ImportSummary ImportRenders(const ImportSources& o, const std::string& out) {
   WriteJsonAtomic(tmp / "manifest.json",
                   MakeDatasetManifest(width, teacher, DatasetShardJson(0, 1, 0, num_latents),
                                       entries, num_latents, subjects, true, has_segs));
+  if (finish) finish(tmp);
   staging.Publish();
   return ImportSummary{static_cast<long>(entries.size()), num_latents, views};
 }

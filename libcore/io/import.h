@@ -3,7 +3,10 @@
 // file by file before anything is written, RGB composited onto white with the mask (without masks
 // the mask is seg > 0). The labels in dataset.json are grouped by subject in latent order, the
 // same number per subject.
+#include <functional>
 #include <string>
+
+#include "base/fileio.h"
 
 namespace gh::io {
 
@@ -22,7 +25,9 @@ struct ImportSummary {
   int views = 0;  // per latent
 };
 
-// InputError naming the file and the reason on anything invalid; `out` is written as one folder.
-ImportSummary ImportRenders(const ImportSources& sources, const std::string& out);
+// InputError naming the file and the reason on anything invalid; `out` is written as one folder,
+// `finish(staging)` adding the caller's files (its run record) before the swap.
+ImportSummary ImportRenders(const ImportSources& sources, const std::string& out,
+                            const std::function<void(const fs::path&)>& finish);
 
 }  // namespace gh::io

@@ -12,7 +12,8 @@
 
 namespace gh::io {
 
-MergeSummary MergeShards(const std::vector<std::string>& inputs, const std::string& out) {
+MergeSummary MergeShards(const std::vector<std::string>& inputs, const std::string& out,
+                         const std::function<void(const fs::path&)>& finish) {
   struct Shard {
     Dataset data;
     int index = 0, count = 0, first = 0, num = 0;
@@ -111,6 +112,7 @@ MergeSummary MergeShards(const std::vector<std::string>& inputs, const std::stri
       tmp / "manifest.json",
       MakeDatasetManifest(ref.data.resolution, ref_teacher, DatasetShardJson(0, 1, 0, total),
                           entries, total, subjects, ref.data.has_masks, ref.data.has_segs));
+  if (finish) finish(tmp);
   staging.Publish();
   return MergeSummary{static_cast<int>(shards.size()), total, static_cast<long>(entries.size())};
 }

@@ -52,6 +52,7 @@ void Capture::Run(const CaptureOptions& o) {
           first + num - 1, o.subjects, shard_index, shard_count, o.cameras, o.distance, o.res,
           o.res);
   Progress progress("capture views", static_cast<long>(num) * o.cameras);
+  RemoveStaleTemps(o.out);  // a killed run's temporaries (set manifest, preview, run record)
   std::vector<Image> preview_cells;
   const int preview_rows = std::min(o.subjects, 4);
   const int preview_res = std::min(o.res, 160);
@@ -75,6 +76,8 @@ void Capture::Run(const CaptureOptions& o) {
       progress.Step(o.cameras);
       continue;
     }
+    fs::create_directories(fs::path(dir) / "seg");
+    for (const fs::path& d : {fs::path(dir), fs::path(dir) / "seg"}) RemoveStaleTemps(d);
     capture.segs.clear();
     for (const Camera& camera : capture.cameras) {
       capture.segs.push_back(teacher.Render(camera, o.res, o.res, settings).seg);

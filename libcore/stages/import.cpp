@@ -26,8 +26,10 @@ void Import::Run(const ImportOptions& o) {
   LogHeading("make-dataset import");
   Timer timer;
   const io::ImportSummary imported =
-      io::ImportRenders({o.images, o.labels, o.masks, o.segs, o.latents, o.seeds}, o.out);
-  io::WriteRunRecord(o.out, "make-dataset-import", Json(o));
+      io::ImportRenders({o.images, o.labels, o.masks, o.segs, o.latents, o.seeds}, o.out,
+                        [&](const fs::path& staging) {
+                          io::WriteRunRecord(staging, "make-dataset-import", Json(o));
+                        });
   LogInfo("imported %ld images (%d latents, %d views each) into %s in %s", imported.images,
           imported.latents, imported.views, o.out.c_str(), FormatDuration(timer.Seconds()).c_str());
 }

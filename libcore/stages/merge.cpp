@@ -18,8 +18,9 @@ void Merge::Run(const MergeOptions& o) {
   o.Check();
   LogHeading("make-dataset merge");
   Timer timer;
-  const io::MergeSummary merged = io::MergeShards(o.inputs, o.out);
-  io::WriteRunRecord(o.out, "make-dataset-merge", Json(o));
+  const io::MergeSummary merged = io::MergeShards(o.inputs, o.out, [&](const fs::path& staging) {
+    io::WriteRunRecord(staging, "make-dataset-merge", Json(o));
+  });
   LogInfo("merged %d shards (%d subjects, %ld images) into %s in %s", merged.shards,
           merged.subjects, merged.images, o.out.c_str(), FormatDuration(timer.Seconds()).c_str());
 }

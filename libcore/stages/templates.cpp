@@ -30,6 +30,7 @@ void Templates::Run(const TemplatesOptions& options) {
   Timer timer;
   const fs::path out(options.out);
   fs::create_directories(out);
+  RemoveStaleTemps(out);  // a killed run's temporary files
 
   Progress progress("templates", 2);
   LogInfo("building the face template (implicit head, isotropic remeshing, ARAP UVs)");

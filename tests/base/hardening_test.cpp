@@ -129,12 +129,28 @@ TEST(HeaderLimits, HugeImageNpyAndShapeDigitsAreInputErrors) {
   std::string npy = ReadRaw(dir / "a.npy");
   const size_t at = npy.find("(2,");
   ASSERT_NE(at, std::string::npos);
-  for (const std::string& digits : {"99999999999999999999999", "4611686018427387904"}) {
+  for (const char* digits : {"99999999999999999999999", "4611686018427387904"}) {
     std::string bad = npy;
     bad.replace(at + 1, 1, digits);
     WriteRaw(dir / "b.npy", bad);
     ExpectRefused(dir / "b.npy", "bytes", [&] { ReadNpy((dir / "b.npy").string()); });
   }
+}
+
+// An EXR header attribute that claims more bytes than the file holds (fuzz_exr: OpenEXR allocated
+// and cleared 1.8 GB for a 389-byte file, over a minute): refused before OpenEXR reads it.
+TEST(HeaderLimits, ExrAttributeBeyondTheFileIsAnInputError) {
+  test::TempDir dir;
+  WriteImage((dir / "a.exr").string(), Image(4, 3, 3, 0.5f));
+  EXPECT_EQ(ReadImage((dir / "a.exr").string()).width, 4);
+  std::string exr = ReadRaw(dir / "a.exr");
+  const std::string attribute = std::string("screenWindowWidth") + '\0' + "float" + '\0';
+  const size_t at = exr.find(attribute);
+  ASSERT_NE(at, std::string::npos);
+  for (int k = 0; k < 4; ++k) exr[at + attribute.size() + k] = "\x04\x00\x00\x6e"[k];
+  WriteRaw(dir / "b.exr", exr);
+  ExpectRefused(dir / "b.exr", "screenWindowWidth' claims 1845493764 bytes",
+                [&] { ReadImage((dir / "b.exr").string()); });
 }
 
 TEST(Config, JsonArrayIsRefused) {
@@ -158,8 +174,14 @@ TEST(TempFiles, StaleOnesAreRecognisedAndRemoved) {
   EXPECT_TRUE(fs::exists(dir / "c.ply"));
   WriteRaw(dir / "file", "x");
   EXPECT_THROW(RequireWritableDir(dir / "file", "out"), OptionError);
+  // A folder that can be made passes, and is not left behind (a stage that then refuses its
+  // inputs leaves nothing); one below a file is refused.
   RequireWritableDir(dir / "new" / "sub", "out");
-  EXPECT_TRUE(fs::is_directory(dir / "new" / "sub"));
+  EXPECT_FALSE(fs::exists(dir / "new"));
+  EXPECT_THROW(RequireWritableDir(dir / "file" / "sub", "out"), OptionError);
+  fs::create_directories(dir / "old");
+  RequireWritableDir(dir / "old", "out");
+  EXPECT_TRUE(fs::is_directory(dir / "old"));
 }
 
 // Every writer on a full disk: an Error naming the final path and the reason, no temporary
