@@ -102,7 +102,8 @@ std::string FileDigest(const fs::path& path) {
   return std::to_string(bytes.size()) + ":" + hex;
 }
 
-void RequireWritableDir(const fs::path& dir, const std::string& option) {
+void RequireWritableDir(const fs::path& folder, const std::string& option) {
+  const fs::path dir = folder.empty() ? fs::path(".") : folder;  // the parent of a bare name
   std::error_code ec;
   if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) {
     throw OptionError(option, dir.string() + " exists and is not a folder");

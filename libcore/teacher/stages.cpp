@@ -193,6 +193,7 @@ void RunCapture(const CaptureOptions& o) {
   o.Check();
   LogHeading("make-dataset capture");
   Timer timer;
+  RequireWritableDir(o.out, "out");  // an impossible --out is exit 2, before the work
   fs::create_directories(o.out);
   const std::vector<Camera> cams = CaptureDome(o.cameras, o.distance);
   std::vector<std::string> names;
@@ -389,6 +390,7 @@ void RunMerge(const MergeOptions& o) {
   o.Check();
   LogHeading("make-dataset merge");
   Timer timer;
+  RequireWritableDir(fs::path(o.out).parent_path(), "out");
   struct Shard {
     Dataset data;
     int index = 0, count = 0, first = 0, num = 0;
@@ -558,6 +560,7 @@ void RunImport(const ImportOptions& o) {
   o.Check();
   LogHeading("make-dataset import");
   Timer timer;
+  RequireWritableDir(fs::path(o.out).parent_path(), "out");
   RequireDir(o.images, "images folder");
   if (!o.masks.empty()) RequireDir(o.masks, "masks folder");
   if (!o.segs.empty()) RequireDir(o.segs, "segmentations folder");

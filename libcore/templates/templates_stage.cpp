@@ -77,6 +77,7 @@ void RunTemplates(const TemplatesOptions& options) {
   LogHeading("Templates");
   Timer timer;
   const fs::path out(options.out);
+  RequireWritableDir(out, "out");  // an impossible --out is exit 2, before the work
   fs::create_directories(out);
   RemoveStaleTemps(out);  // a killed run's temporary files
 

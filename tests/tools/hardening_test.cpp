@@ -136,6 +136,31 @@ void WriteFits(const fs::path& fits, int count) {
   }
 }
 
+// An --out that cannot be a folder (an existing file, a folder under a file, a read-only mount):
+// exit 2 naming it, before any work, for every stage here (fit-hair above; train, render and
+// swap: tests/model/train_faults_test.cpp). It was exit 1 with a filesystem error, or a late one.
+TEST(HardeningTool, ImpossibleOutputFoldersAreRefusedBeforeTheWork) {
+  test::TempDir dir;
+  WriteFits(dir / "fits", 3);
+  WriteTextAtomic(dir / "a_file", "x");
+  test::SmallTmpfs read_only(64, true);
+  std::vector<fs::path> outs = {dir / "a_file", dir / "a_file" / "below"};
+  if (read_only.mounted()) outs.push_back(read_only / "out");
+  for (const fs::path& bad : outs) {
+    for (const std::string& command : std::vector<std::string>{
+             "make-dataset templates --texture-res 32 --preview-res 32",
+             "make-dataset capture --subjects 1 --cameras 16 --res 16",
+             "make-dataset teacher --subjects 1 --views 1 --res 16 --no-preview",
+             "build-pca --fits " + (dir / "fits").string()}) {
+      std::string out;
+      EXPECT_EQ(Tool(command + " --out " + bad.string(), &out, 60), 2) << command << ": " << out;
+      EXPECT_TRUE(Has(out, "out") && Has(out, bad.parent_path().string()))
+          << command << ": " << out;
+    }
+  }
+  EXPECT_EQ(test::FolderFiles(dir.path()).size(), 4u) << "only the fits and the file";
+}
+
 TEST(HardeningTool, BuildPcaIgnoresTemporariesAndRefusesBrokenFitsQuickly) {
   test::TempDir dir;
   WriteFits(dir / "fits", 3);
