@@ -66,10 +66,11 @@ foreach(target ${parser_targets} pca snapshot)
   target_compile_definitions(fuzz_${target} PRIVATE GH_FUZZ_TARGET="${target}")
   target_compile_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
-  # A fixed number of runs from the seed corpus (copied, so the smoke test adds nothing to it),
-  # after every input of the regression corpus (fuzz/regressions/<target>: the crashes found so
-  # far, each fixed). OpenEXR under ASan takes ~0.1 s a run, so it gets a fifth of the runs;
-  # snapshots are bigger than the other inputs.
+  # A fixed number of runs with a fixed seed (the same inputs every time) from the seed corpus
+  # (copied, so the smoke test adds nothing to it), after every input of the regression corpus
+  # (fuzz/regressions/<target>: the crashes and hangs found so far, each fixed; the open ones are
+  # in fuzz/open-crashes, not run). OpenEXR under ASan takes ~0.1 s a run, so it gets a fifth of
+  # the runs; snapshots are bigger than the other inputs.
   set(runs ${GH_FUZZ_RUNS})
   set(max_len 4096)
   if(target STREQUAL "exr")
@@ -83,7 +84,7 @@ foreach(target ${parser_targets} pca snapshot)
     set(regressions "")
   endif()
   add_test(NAME fuzz_${target}
-           COMMAND sh -c "rm -rf work && mkdir work && cp ${CMAKE_CURRENT_BINARY_DIR}/corpus/${target}/* work/ && $<TARGET_FILE:fuzz_${target}> -runs=${runs} -timeout=20 -rss_limit_mb=4096 -max_len=${max_len} work ${regressions}"
+           COMMAND sh -c "rm -rf work && mkdir work && cp ${CMAKE_CURRENT_BINARY_DIR}/corpus/${target}/* work/ && $<TARGET_FILE:fuzz_${target}> -seed=1 -runs=${runs} -timeout=20 -rss_limit_mb=4096 -max_len=${max_len} work ${regressions}"
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/run_${target})
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/run_${target})
   set_tests_properties(fuzz_${target} PROPERTIES FIXTURES_REQUIRED fuzz_corpus TIMEOUT 600
