@@ -306,8 +306,7 @@ void RunTeacherDataset(const TeacherDatasetOptions& o) {
   // Everything goes to <out>.partial, swapped in at the end (a leftover <out>.old of a run
   // killed during the swap goes first).
   std::error_code ec;
-  const fs::path parent = fs::path(o.out).parent_path();
-  RequireWritableDir(parent.empty() ? fs::path(".") : parent, "out");
+  RequireWritableDir(o.out, "out");  // an existing file is refused, not replaced by the data set
   if (!fs::exists(o.out, ec) && fs::exists(o.out + ".old", ec)) fs::rename(o.out + ".old", o.out);
   fs::remove_all(o.out + ".old", ec);
   StagingDir staging(o.out);
