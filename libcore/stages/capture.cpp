@@ -36,6 +36,7 @@ void Capture::Run(const CaptureOptions& o) {
   o.Check();
   LogHeading("make-dataset capture");
   Timer timer;
+  RequireWritableDir(o.out, "out");  // an impossible --out is exit 2, before the work
   fs::create_directories(o.out);
   io::Capture capture;
   capture.width = capture.height = o.res;

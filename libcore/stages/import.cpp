@@ -25,6 +25,7 @@ void Import::Run(const ImportOptions& o) {
   o.Check();
   LogHeading("make-dataset import");
   Timer timer;
+  RequireWritableDir(fs::path(o.out).parent_path(), "out");
   const io::ImportSummary imported =
       io::ImportRenders({o.images, o.labels, o.masks, o.segs, o.latents, o.seeds}, o.out,
                         [&](const fs::path& staging) {

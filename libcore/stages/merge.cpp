@@ -18,6 +18,7 @@ void Merge::Run(const MergeOptions& o) {
   o.Check();
   LogHeading("make-dataset merge");
   Timer timer;
+  RequireWritableDir(fs::path(o.out).parent_path(), "out");
   const io::MergeSummary merged = io::MergeShards(o.inputs, o.out, [&](const fs::path& staging) {
     io::WriteRunRecord(staging, "make-dataset-merge", Json(o));
   });

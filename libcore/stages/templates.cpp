@@ -29,6 +29,7 @@ void Templates::Run(const TemplatesOptions& options) {
   LogHeading("Templates");
   Timer timer;
   const fs::path out(options.out);
+  RequireWritableDir(out, "out");  // an impossible --out is exit 2, before the work
   fs::create_directories(out);
   RemoveStaleTemps(out);  // a killed run's temporary files
 
