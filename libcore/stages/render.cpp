@@ -101,6 +101,7 @@ void Render::Run(const RenderOptions& o) {
   LogInfo("snapshot %s", renderer.snapshot().c_str());
   const fs::path out_dir(o.out);
   RequireWritableDir(out_dir, "out");
+  RemoveStaleTemps(out_dir);  // a killed run's temporaries
   io::WriteRunRecord(out_dir, "render", Json(o));
   std::vector<Camera> cams;
   for (double yaw : yaws) cams.push_back(OrbitCamera(yaw, o.pitch));
@@ -110,6 +111,7 @@ void Render::Run(const RenderOptions& o) {
   for (uint32_t seed : seeds) {
     const fs::path dir = out_dir / SeedDirName(seed);
     fs::create_directories(dir);
+    RemoveStaleTemps(dir);
     auto [w_hair, w_face] = renderer.MapSeeds({seed}, o.trunc);
     auto out = renderer.Synthesize(w_hair, w_face, o.cfg);
     const auto views = renderer.RenderViews(out, 0, cams, o.res, o.normals);

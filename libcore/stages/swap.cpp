@@ -118,6 +118,7 @@ void Swap::Run(const SwapOptions& o) {
   const auto yaws = ParseNumberList(o.yaws, "yaws");
   const fs::path out_dir(o.out);
   RequireWritableDir(out_dir, "out");
+  RemoveStaleTemps(out_dir);  // a killed run's temporaries
   io::WriteRunRecord(out_dir, "swap", Json(o));
   const auto pairs = o.pairs.empty() ? std::vector<io::SeedPair>{{o.face_seed, o.hair_seed}}
                                      : io::ReadSeedPairs(o.pairs);
@@ -128,6 +129,7 @@ void Swap::Run(const SwapOptions& o) {
     std::snprintf(name, sizeof(name), "face%04u_hair%04u", face_seed, hair_seed);
     const fs::path dir = out_dir / name;
     fs::create_directories(dir);
+    RemoveStaleTemps(dir);
     auto [wh_face, wf_face] = renderer.MapSeeds({face_seed}, o.trunc);
     auto [wh_hair, wf_hair] = renderer.MapSeeds({hair_seed}, o.trunc);
     // Rows: the face seed as generated, the hair seed as generated, then the swap per omega.
