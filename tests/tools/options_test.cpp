@@ -71,9 +71,10 @@ TEST(ToolOptions, ConfigKeysAreTheFieldsAndTheCommandLineWins) {
   // ... unless the flag gives it: then the run gets as far as the missing input folder.
   EXPECT_EQ(RunCommand(base + " --components 3", &out), 3) << out;
   EXPECT_NE(out.find((tmp / "none").string()), std::string::npos) << out;
-  // An unknown key is an error naming it.
+  // An unknown key makes the config file bad input, naming the file and the key.
   std::ofstream(config) << R"({"componets": 3})";
-  EXPECT_EQ(RunCommand(base, &out), 2) << out;
+  EXPECT_EQ(RunCommand(base, &out), 3) << out;
+  EXPECT_NE(out.find(config), std::string::npos) << out;
   EXPECT_NE(out.find("componets"), std::string::npos) << out;
 }
 
