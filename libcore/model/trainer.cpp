@@ -5,10 +5,10 @@
 #include <cmath>
 #include <cstdio>
 
-#include "base/test_fault.h"
 #include "base/error.h"
-#include "io/runrecord.h"
+#include "base/test_fault.h"
 #include "base/torch_device.h"
+#include "io/runrecord.h"
 #include "model/losses.h"
 #include "model/run_files.h"
 #include "model/snapshot_io.h"
