@@ -20,11 +20,11 @@
 #include "base/config.h"
 #include "base/image.h"
 #include "base/log.h"
+#include "io/dataset.h"
 #include "model/data.h"
 #include "model/generator.h"
 #include "model/losses.h"
 #include "model/train.h"
-#include "io/dataset.h"
 
 namespace {
 

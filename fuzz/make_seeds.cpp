@@ -9,9 +9,9 @@
 #include "base/image.h"
 #include "base/mesh.h"
 #include "base/npy.h"
-#include "splat/ply.h"
 #include "io/dataset.h"
 #include "io/formats.h"
+#include "splat/ply.h"
 #include "tiny_inputs.h"
 
 int main(int argc, char** argv) {

@@ -9,8 +9,9 @@
 
 namespace gh {
 namespace {
-[[noreturn]] void NotInFuzzBuild(const char* what) {
-  std::fprintf(stderr, "%s is not part of the fuzz build (fuzz/render_stubs.cpp)\n", what);
+[[noreturn]] void RendererCalled(const char* what) {
+  std::fprintf(stderr, "%s called while reading an input: the fuzz targets link no renderer\n",
+               what);
   std::abort();
 }
 }  // namespace
@@ -18,12 +19,12 @@ namespace {
 RenderOutput RenderGaussians(const torch::Tensor&, const torch::Tensor&, const torch::Tensor&,
                              const torch::Tensor&, const torch::Tensor&, const torch::Tensor&,
                              const torch::Tensor&, const torch::Tensor&, const RasterSettings&) {
-  NotInFuzzBuild("RenderGaussians");
+  RendererCalled("RenderGaussians");
 }
 
 torch::Tensor RenderMeshLabels(const std::vector<LabelMesh>&, const torch::Tensor&,
                                const torch::Tensor&, int, int) {
-  NotInFuzzBuild("RenderMeshLabels");
+  RendererCalled("RenderMeshLabels");
 }
 
 }  // namespace gh

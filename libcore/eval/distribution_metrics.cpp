@@ -13,8 +13,8 @@
 #include "base/rng.h"
 #include "eval/features.h"
 #include "eval/metrics.h"
-#include "model/train.h"
 #include "io/dataset.h"
+#include "model/train.h"
 #include "teacher/teacher.h"
 
 namespace gh {

@@ -10,11 +10,11 @@
 #include "base/fileio.h"
 #include "base/log.h"
 #include "base/rng.h"
-#include "io/runrecord.h"
 #include "eval/distribution_metrics.h"
 #include "eval/features.h"
 #include "eval/fidelity.h"
 #include "eval/metrics.h"
+#include "io/runrecord.h"
 #include "model/train.h"
 
 namespace gh {

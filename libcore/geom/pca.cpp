@@ -6,7 +6,6 @@
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/npy.h"
-
 #include "io/formats.h"
 namespace gh {
 namespace {

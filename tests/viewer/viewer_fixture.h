@@ -8,12 +8,12 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "stages/train.h"
 #include "base/fileio.h"
 #include "base/image.h"
 #include "model/fixture.h"
 #include "model/train.h"
 #include "splat/ply.h"
+#include "stages/train.h"
 #include "test_util.h"
 
 namespace gh::test {
