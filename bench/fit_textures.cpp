@@ -136,7 +136,7 @@ int main(int argc, char** argv) {
     gh::model::from_json(gh::ReadConfigFile(profile), o);
     if (lr < 0) lr = mode == "free" ? 0.01 : o.g_lr;
     if (beta1 < 0) beta1 = mode == "free" ? 0.9 : o.adam_beta1;
-    const gh::Dataset dataset = gh::ReadDataset(data);
+    const gh::io::Dataset dataset = gh::io::ReadDataset(data);
     const int n = entries > 0 ? std::min<int>(entries, dataset.entries.size())
                               : static_cast<int>(dataset.entries.size());
     std::vector<torch::Tensor> rgb(n), mask(n), seg(n), z(n), label(n);

@@ -125,7 +125,9 @@ int ExpectRerunAfterEveryKillIsWhole(const std::string& command, const std::file
     ++killed;
     const std::string after = " after a kill at rename " + std::to_string(n);
     EXPECT_EQ(RunCommand(command, &log), 0) << "rerun" << after << ": " << log;
-    if (temporaries_removed) EXPECT_EQ(CountTempFiles(out), 0) << after;
+    if (temporaries_removed) {
+      EXPECT_EQ(CountTempFiles(out), 0) << after;
+    }
     const std::map<std::string, std::string> rerun = Compared(out, varying);
     for (const auto& [name, bytes] : whole) {
       const auto it = rerun.find(name);
