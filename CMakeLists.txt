@@ -41,6 +41,7 @@ find_package(CGAL REQUIRED)
 find_package(OpenMesh CONFIG REQUIRED)  # CONFIG: CGAL ships a FindOpenMesh that would shadow it
 include(cmake/cuda_compiler.cmake)
 find_package(Torch REQUIRED)
+find_package(ZLIB REQUIRED)  # snapshots: LibTorch deflates class files; we check them first
 include(cmake/cuda.cmake)
 find_package(GTest REQUIRED)
 find_package(benchmark QUIET)

@@ -43,9 +43,10 @@ target_link_libraries(gh_fuzz_parsers PUBLIC Eigen3::Eigen nlohmann_json::nlohma
 # The pca folder and snapshot readers need LibTorch (linked as it is, without instrumentation);
 # the sources they call are compiled here with the sanitizers, the renderers are stand-ins.
 add_library(gh_fuzz_model STATIC
-    ${lib}/geom/pca.cpp ${lib}/model/generator.cpp ${lib}/model/snapshot_io.cpp
+    ${lib}/geom/pca.cpp ${lib}/model/generator.cpp ${lib}/model/snapshot.cpp
+    ${lib}/model/snapshot_io.cpp ${lib}/model/archive_check.cpp
     ${lib}/model/stylegan.cpp ${lib}/templates/texel_map.cpp render_stubs.cpp)
-target_link_libraries(gh_fuzz_model PUBLIC gh_fuzz_parsers ${TORCH_LIBRARIES})
+target_link_libraries(gh_fuzz_model PUBLIC gh_fuzz_parsers ${TORCH_LIBRARIES} ZLIB::ZLIB)
 
 add_executable(gh_fuzz_make_seeds make_seeds.cpp)
 target_link_libraries(gh_fuzz_make_seeds PRIVATE gh_fuzz_model)
@@ -68,8 +69,7 @@ foreach(target ${parser_targets} pca snapshot)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
   # A fixed number of runs with a fixed seed (the same inputs every time) from the seed corpus
   # (copied, so the smoke test adds nothing to it), after every input of the regression corpus
-  # (fuzz/regressions/<target>: the crashes and hangs found so far, each fixed; the open ones are
-  # in fuzz/open-crashes, not run). OpenEXR under ASan takes ~0.1 s a run, so it gets a fifth of
+  # (fuzz/regressions/<target>: the crashes and hangs found so far, each fixed). OpenEXR under ASan takes ~0.1 s a run, so it gets a fifth of
   # the runs; snapshots are bigger than the other inputs.
   set(runs ${GH_FUZZ_RUNS})
   set(max_len 4096)

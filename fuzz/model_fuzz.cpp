@@ -23,6 +23,8 @@
 
 #include "base/error.h"
 #include "base/fileio.h"
+#include "model/archive_check.h"
+#include "model/snapshot.h"
 #include "tiny_inputs.h"
 
 namespace gh {
@@ -54,74 +56,22 @@ void FuzzPca(const uint8_t* data, size_t size) {
   ReadHairPca(dir.string());
 }
 
-uint64_t Le(const std::string& b, size_t at, int bytes) {
-  uint64_t v = 0;
-  for (int i = 0; i < bytes; ++i)
-    v |= static_cast<uint64_t>(static_cast<uint8_t>(b[at + i])) << (8 * i);
-  return v;
-}
-
-void PutLe32(std::string* b, size_t at, uint32_t v) {
-  for (int i = 0; i < 4; ++i) (*b)[at + i] = static_cast<char>((v >> (8 * i)) & 0xff);
-}
-
-uint32_t Crc32(const char* data, size_t size) {
-  uint32_t crc = 0xffffffffu;
-  for (size_t i = 0; i < size; ++i) {
-    crc ^= static_cast<uint8_t>(data[i]);
-    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
-  }
-  return crc ^ 0xffffffffu;
-}
-
 // Rewrites the CRC-32 of each stored record (central directory and local header) to match its
-// bytes, as far as the zip structure can be followed (no zip64: the seeds are small).
+// bytes, where the zip structure can be followed.
 void FixZipCrcs(std::string* b) {
-  if (b->size() < 22) return;
-  size_t eocd = b->size() - 22;
-  while (eocd > 0 && Le(*b, eocd, 4) != 0x06054b50) --eocd;
-  if (Le(*b, eocd, 4) != 0x06054b50) return;
-  size_t p = Le(*b, eocd + 16, 4);
-  for (uint64_t i = 0, n = Le(*b, eocd + 10, 2); i < n; ++i) {
-    if (p + 46 > b->size() || Le(*b, p, 4) != 0x02014b50) return;
-    const uint64_t size = Le(*b, p + 20, 4), local = Le(*b, p + 42, 4);
-    if (Le(*b, p + 10, 2) == 0 && local + 30 <= b->size() && Le(*b, local, 4) == 0x04034b50) {
-      const uint64_t at = local + 30 + Le(*b, local + 26, 2) + Le(*b, local + 28, 2);
-      if (at <= b->size() && size <= b->size() - at) {
-        const uint32_t crc = Crc32(b->data() + at, size);
-        PutLe32(b, p + 16, crc);
-        PutLe32(b, local + 14, crc);
-      }
-    }
-    p += 46 + Le(*b, p + 28, 2) + Le(*b, p + 30, 2) + Le(*b, p + 32, 2);
-  }
-}
-
-// LoadGenerator's steps (model/train.cpp, which needs the whole trainer to link).
-void LoadSnapshot(const std::string& path) {
-  torch::serialize::InputArchive archive = model::OpenCheckedArchive(path);
-  c10::IValue format, text;
-  if (!archive.try_read("format", format) || !format.isString() ||
-      format.toStringRef() != "3dgh.snapshot")
-    throw InputError(path, "not a 3dgh snapshot");
-  if (!archive.try_read("generator_config", text) || !text.isString())
-    throw InputError(path, "no generator_config");
-  model::GeneratorConfig config;
+  std::vector<model::ZipRecord> records;
   try {
-    config = Json::parse(text.toStringRef()).get<model::GeneratorConfig>();
-  } catch (const std::exception& e) {
-    throw InputError(path, std::string("bad generator_config (") + e.what() + ")");
+    records = model::ReadStoredZipRecords("fuzz input", *b, /*check_crc=*/false);
+  } catch (const InputError&) {
+    return;  // the reader refuses its structure anyway
   }
-  model::ValidateGeneratorConfig(config, path);
-  model::Generator g(config);
-  try {
-    torch::serialize::InputArchive sub;
-    archive.read("G_ema", sub);
-    g->load(sub);
-  } catch (const c10::Error& e) {
-    throw InputError(path, "corrupt snapshot (" + model::OneLine(e) + ")");
+  for (const model::ZipRecord& r : records) {
+    const std::string held = model::RecordBytes(*b, r);
+    const uint32_t crc =
+        model::Crc32(reinterpret_cast<const unsigned char*>(held.data()), held.size());
+    for (size_t at : {r.local_header + 14, r.directory_entry + 16})
+      for (int i = 0; i < 4; ++i) (*b)[at + i] = static_cast<char>((crc >> (8 * i)) & 0xff);
   }
-  model::ValidateLoadedGenerator(*g, path);
 }
 
 void FuzzSnapshot(const uint8_t* data, size_t size) {
@@ -130,7 +80,7 @@ void FuzzSnapshot(const uint8_t* data, size_t size) {
   if (data[0] & 1) FixZipCrcs(&bytes);
   const std::string path = kBase + ".pt";
   WriteFile(path, bytes);
-  LoadSnapshot(path);
+  model::LoadGenerator(path, torch::kCPU);
 }
 
 }  // namespace

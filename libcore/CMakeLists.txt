@@ -88,7 +88,7 @@ if(TARGET core_geom_cuda)
   set_source_files_properties(splat/cuda/tile_binning.cu TARGET_DIRECTORY core_splat_cuda
                               PROPERTIES COMPILE_OPTIONS -fmad=false)
 endif()
-gh_module(model TORCH DEPS core_base core_io core_templates core_splat core_geom)
+gh_module(model TORCH DEPS core_base core_io core_templates core_splat core_geom ZLIB::ZLIB)
 if(GH_CUDA AND GH_NCCL)
   set_source_files_properties(model/distributed.cpp TARGET_DIRECTORY core_model_obj PROPERTIES
       COMPILE_DEFINITIONS USE_C10D_NCCL

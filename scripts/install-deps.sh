@@ -6,6 +6,7 @@ PKGS=(
   libeigen3-dev libcgal-dev libgmp-dev libmpfr-dev libopenmesh-dev libopenimageio-dev
   libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev libgloo-dev libopenblas0-pthread libopenblas-dev
+  zlib1g-dev  # snapshots: LibTorch deflates some records; we inflate them to check them
   slurm-wlm munge  # the farm test starts a one-node Slurm cluster (tests/farm)
   chromium
 )

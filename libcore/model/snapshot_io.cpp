@@ -1,101 +1,16 @@
 #include "model/snapshot_io.h"
 
-#include <array>
 #include <cstdint>
 #include <cstring>
 #include <sstream>
 
 #include "base/error.h"
 #include "base/fileio.h"
+#include "model/archive_check.h"
 
 namespace gh::model {
 
 namespace {
-
-uint32_t Crc32(const unsigned char* data, size_t size) {
-  static const std::array<uint32_t, 256> table = [] {
-    std::array<uint32_t, 256> t{};
-    for (uint32_t i = 0; i < 256; ++i) {
-      uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
-      t[i] = c;
-    }
-    return t;
-  }();
-  uint32_t crc = 0xffffffffu;
-  for (size_t i = 0; i < size; ++i) crc = table[(crc ^ data[i]) & 0xff] ^ (crc >> 8);
-  return crc ^ 0xffffffffu;
-}
-
-uint64_t Le(const std::string& b, size_t at, int bytes) {
-  uint64_t v = 0;
-  for (int i = 0; i < bytes; ++i)
-    v |= static_cast<uint64_t>(static_cast<uint8_t>(b[at + i])) << (8 * i);
-  return v;
-}
-
-// Walks the zip central directory (with zip64 sizes and offsets where present) and checks the
-// CRC-32 of every stored record against the bytes in the file.
-void VerifyZip(const std::string& path, const std::string& b) {
-  auto fail = [&](const std::string& why) {
-    throw InputError(path, "corrupt snapshot (" + why + ")");
-  };
-  if (b.size() < 22) fail("too short for a zip archive");
-  size_t eocd = std::string::npos;
-  const size_t lowest = b.size() > 65557 ? b.size() - 65557 : 0;
-  for (size_t p = b.size() - 22;; --p) {
-    if (Le(b, p, 4) == 0x06054b50) {
-      eocd = p;
-      break;
-    }
-    if (p == lowest) break;
-  }
-  if (eocd == std::string::npos) fail("no zip end record");
-  uint64_t entries = Le(b, eocd + 10, 2), cd_size = Le(b, eocd + 12, 4),
-           cd_offset = Le(b, eocd + 16, 4);
-  if ((entries == 0xffff || cd_offset == 0xffffffffu) && eocd >= 20 &&
-      Le(b, eocd - 20, 4) == 0x07064b50) {
-    const uint64_t z64 = Le(b, eocd - 12, 8);
-    if (z64 + 56 > b.size() || Le(b, z64, 4) != 0x06064b50) fail("bad zip64 end record");
-    entries = Le(b, z64 + 32, 8);
-    cd_size = Le(b, z64 + 40, 8);
-    cd_offset = Le(b, z64 + 48, 8);
-  }
-  if (cd_offset > b.size() || cd_size > b.size() - cd_offset)
-    fail("central directory out of bounds");
-  size_t p = cd_offset;
-  for (uint64_t i = 0; i < entries; ++i) {
-    if (p + 46 > b.size() || Le(b, p, 4) != 0x02014b50) fail("bad central directory entry");
-    const uint64_t method = Le(b, p + 10, 2), crc = Le(b, p + 16, 4);
-    uint64_t comp = Le(b, p + 20, 4), uncomp = Le(b, p + 24, 4), local = Le(b, p + 42, 4);
-    const uint64_t name_len = Le(b, p + 28, 2), extra_len = Le(b, p + 30, 2),
-                   comment_len = Le(b, p + 32, 2);
-    if (p + 46 + name_len + extra_len + comment_len > b.size()) fail("bad central directory entry");
-    const std::string name = b.substr(p + 46, name_len);
-    // zip64 extra field: the 0xffffffff fields follow in the order uncompressed, compressed,
-    // offset.
-    for (size_t e = p + 46 + name_len; e + 4 <= p + 46 + name_len + extra_len;) {
-      const uint64_t id = Le(b, e, 2), len = Le(b, e + 2, 2);
-      if (e + 4 + len > b.size()) fail("bad zip extra field");
-      if (id == 1) {
-        size_t q = e + 4;
-        if (uncomp == 0xffffffffu && q + 8 <= e + 4 + len) uncomp = Le(b, q, 8), q += 8;
-        if (comp == 0xffffffffu && q + 8 <= e + 4 + len) comp = Le(b, q, 8), q += 8;
-        if (local == 0xffffffffu && q + 8 <= e + 4 + len) local = Le(b, q, 8);
-      }
-      e += 4 + len;
-    }
-    if (local + 30 > b.size() || Le(b, local, 4) != 0x04034b50) fail("bad local header of " + name);
-    const uint64_t data = local + 30 + Le(b, local + 26, 2) + Le(b, local + 28, 2);
-    if (data > b.size() || comp > b.size() - data) fail("record " + name + " runs past the end");
-    if (method == 0) {
-      if (comp != uncomp) fail("record " + name + " has inconsistent sizes");
-      const uint32_t actual = Crc32(reinterpret_cast<const unsigned char*>(b.data()) + data, comp);
-      if (actual != crc) fail("CRC mismatch in record " + name);
-    }
-    p += 46 + name_len + extra_len + comment_len;
-  }
-}
 
 void CheckIndices(const torch::Tensor& t, int64_t limit, const std::string& what,
                   const std::string& path) {
@@ -130,7 +45,7 @@ void WriteArchiveAtomic(const std::string& path, torch::serialize::OutputArchive
 torch::serialize::InputArchive OpenCheckedArchive(const std::string& path) {
   RequireFile(path, "snapshot");
   const std::string bytes = ReadText(path);
-  VerifyZip(path, bytes);
+  CheckModuleArchive(path, bytes, ReadStoredZipRecords(path, bytes));
   torch::serialize::InputArchive archive;
   try {
     std::istringstream in(bytes);

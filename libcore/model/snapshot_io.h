@@ -1,7 +1,8 @@
 #pragma once
 // Snapshot files checked on the way in and out: written through memory with every write checked
 // (a full disk is a clear error, never a truncated file), read only after the CRC of every zip
-// record matched (LibTorch's reader does not check it), and the loaded generator's index buffers
+// record matched and the pickles and class files passed model/archive_check.h (LibTorch's reader
+// checks neither), and the loaded generator's index buffers
 // checked against the sizes they index, so a corrupt file is an InputError, never a crash.
 #include <torch/torch.h>
 
@@ -15,7 +16,8 @@ namespace gh::model {
 // name is fixed ("archive"), not derived from a random temporary file name.
 void WriteArchiveAtomic(const std::string& path, torch::serialize::OutputArchive& archive);
 
-// Opens a snapshot after checking its zip structure and the CRC-32 of every stored record.
+// Opens a snapshot after checking its zip structure, the CRC-32 of every stored record, and its
+// pickles and class files (model/archive_check.h).
 // InputError naming the path and one-line reason (no C++ backtrace) on any failure.
 torch::serialize::InputArchive OpenCheckedArchive(const std::string& path);
 

@@ -6,7 +6,9 @@
 #include <algorithm>
 #include <fstream>
 #include <functional>
+#include <regex>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "base/error.h"
@@ -14,6 +16,7 @@
 #include "base/npy.h"
 #include "base/test_fault.h"
 #include "fixture.h"
+#include "model/archive_check.h"
 #include "model/snapshot_io.h"
 #include "model/train.h"
 #include "test_util.h"
@@ -47,6 +50,34 @@ std::string ReadBytes(const fs::path& path) {
 
 void WriteBytes(const fs::path& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary) << bytes;
+}
+
+// `bytes` with the CRC-32 of every stored record recomputed, as a crafted file has them.
+std::string WithFixedCrcs(std::string bytes) {
+  for (const ZipRecord& r : ReadStoredZipRecords("crafted", bytes, /*check_crc=*/false)) {
+    const std::string held = RecordBytes(bytes, r);
+    const uint32_t crc = Crc32(reinterpret_cast<const unsigned char*>(held.data()), held.size());
+    for (size_t at : {r.local_header + 14, r.directory_entry + 16})
+      for (int i = 0; i < 4; ++i) bytes[at + i] = static_cast<char>((crc >> (8 * i)) & 0xff);
+  }
+  return bytes;
+}
+
+// `bytes` with the first `from` in the record whose name ends in `record` replaced by `to` (the
+// same length) and the CRCs recomputed; "" when there is no such text.
+std::string WithEdit(const std::string& bytes, const std::string& record, const std::string& from,
+                     const std::string& to) {
+  std::string changed = bytes;
+  for (const ZipRecord& r : ReadStoredZipRecords("unbroken", bytes)) {
+    if (r.name.size() < record.size() ||
+        r.name.compare(r.name.size() - record.size(), record.size(), record) != 0)
+      continue;
+    const size_t at = bytes.substr(r.offset, r.size).find(from);
+    if (at == std::string::npos) continue;
+    changed.replace(r.offset + at, from.size(), to);
+    return WithFixedCrcs(changed);
+  }
+  return "";
 }
 
 // Every tick of stats.jsonl once, in order, 1 to `ticks`.
@@ -200,6 +231,64 @@ TEST_F(TrainToolFaults, RenderRefusesCorruptSnapshotsInOneLine) {
     EXPECT_TRUE(Has(out, snapshot.string()) && Has(out, reason)) << out;
     EXPECT_LE(std::count(out.begin(), out.end(), '\n'), 3) << out;
     EXPECT_TRUE(!fs::exists(render) || test::FolderFiles(render).empty()) << snapshot;
+  }
+}
+
+// Crafted files (CRCs recomputed after the change) that LibTorch's loader would read as something
+// else or recurse on without end (the two fuzz_snapshot finds, exit 139 before the fix): refused
+// before LibTorch reads them, exit 3 in one line naming the file and the reason.
+TEST_F(TrainToolFaults, RenderRefusesCraftedSnapshotsBeforeLibTorchReadsThem) {
+  const std::string bytes = ReadBytes(Unbroken());
+  std::vector<std::tuple<std::string, std::string, std::string>> cases;  // name, bytes, reason
+  cases.push_back({"global",
+                   WithEdit(bytes, "data.pkl", "_rebuild_tensor_v2\n", "_rebuild_tensor_v3\n"),
+                   "unknown class 'torch._utils _rebuild_tensor_v3'"});
+  cases.push_back({"opcode", WithEdit(bytes, "data.pkl", "\nModule\nq", "\nModule\n,"),
+                   "unexpected opcode 0x2c"});
+  cases.push_back({"grammar", WithEdit(bytes, ".py", " : Tensor\n", " : Tensxr\n"),
+                   "is not a module declaration"});
+  cases.push_back({"undefined", WithEdit(bytes, ".py", "___torch_mangle_", "___torch_manglex"),
+                   "references undefined class __torch__.___torch_manglex"});
+  // A class that references itself: the first stored class file naming another class whose
+  // number has as many digits as its own.
+  std::string cycle;
+  const std::regex file_number(R"(_mangle_(\d+)\.py$)"), reference(R"(_mangle_(\d+)\.Module)");
+  for (const ZipRecord& r : ReadStoredZipRecords("unbroken", bytes)) {
+    std::smatch own;
+    if (r.deflated || !std::regex_search(r.name, own, file_number)) continue;
+    const std::string number = own[1].str(), body = RecordBytes(bytes, r);
+    for (auto it = std::sregex_iterator(body.begin(), body.end(), reference);
+         it != std::sregex_iterator() && cycle.empty(); ++it) {
+      const std::string target = (*it)[1].str();
+      if (target.size() == number.size() && target != number)
+        cycle = WithEdit(bytes, r.name, (*it)[0].str(), "_mangle_" + number + ".Module");
+    }
+    if (!cycle.empty()) break;
+  }
+  cases.push_back({"cycle", cycle, "reference each other in a cycle"});
+  for (const std::string name : {"crash-6b8010c0c1791efce811308e144fc4b27b92e3ff",
+                                 "crash-ca8b2a1f19b8df97de0cdb422a02af90dff6f83d"}) {
+    // A fuzz_snapshot input: its first byte says whether the target recomputes the CRCs.
+    const std::string input =
+        ReadBytes(fs::path(GH_SOURCE_DIR) / "fuzz/regressions/snapshot" / name);
+    ASSERT_GT(input.size(), 1u) << name;
+    ASSERT_TRUE(input[0] & 1) << name;
+    cases.push_back({name.substr(0, 12), WithFixedCrcs(input.substr(1)), "corrupt snapshot ("});
+  }
+  ASSERT_EQ(cases.size(), 7u);
+  for (const auto& [name, crafted, reason] : cases) {
+    ASSERT_FALSE(crafted.empty()) << name << ": the text to change is not in the snapshot";
+    const fs::path snapshot = Run("crafted_" + name + ".pt"), render = Run("render_crafted");
+    WriteBytes(snapshot, crafted);
+    std::string out;
+    EXPECT_EQ(
+        test::RunCommand(std::string(GH_BINARY_DIR) + "/tools/render --network " +
+                             snapshot.string() + " --seeds 0 --res 32 --out " + render.string(),
+                         &out),
+        kExitBadInput)
+        << name << ": " << out;
+    EXPECT_TRUE(Has(out, snapshot.string()) && Has(out, reason)) << name << ": " << out;
+    EXPECT_LE(std::count(out.begin(), out.end(), '\n'), 3) << out;
   }
 }
 
