@@ -68,6 +68,7 @@ void WriteViewer(const fs::path& out_dir, const std::string& tool, const std::st
   // Old hashed script files of an earlier copy would pile up: replace the assets wholesale.
   fs::remove_all(page_dir / "assets");
   fs::create_directories(page_dir);
+  RemoveStaleTemps(page_dir);  // a killed run's heads.json
   std::error_code ec;
   fs::copy(bundle, page_dir, fs::copy_options::recursive | fs::copy_options::overwrite_existing,
            ec);

@@ -65,6 +65,7 @@ void WriteTurntable(HeadRenderer& renderer, const model::GeneratorOutput& out, c
                     int frames, double pitch, int res) {
   const fs::path frames_dir = dir / "turntable";
   fs::create_directories(frames_dir);
+  RemoveStaleTemps(frames_dir);  // a killed run's frames
   const int batch = 8;
   for (int start = 0; start < frames; start += batch) {
     std::vector<Camera> cams;

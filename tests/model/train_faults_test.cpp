@@ -186,13 +186,13 @@ TEST_F(TrainToolFaults, RenderAndSwapKilledAtEveryRenameRerunWhole) {
                 tools + "render --network " + Unbroken() +
                     " --seeds 0 --res 32 --yaws 0,90 --turntable 2 --threads 1 --out " +
                     Run("render").string(),
-                Run("render"), varying, false),
+                Run("render"), varying, true),
             2);
   EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
                 tools + "swap --network " + Unbroken() +
                     " --face-seed 0 --hair-seed 1 --res 32 --yaws 0,90 --threads 1 --out " +
                     Run("swap").string(),
-                Run("swap"), varying, false),
+                Run("swap"), varying, true),
             2);
 }
 
