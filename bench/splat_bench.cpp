@@ -24,7 +24,7 @@ namespace {
 
 struct BenchScene {
   torch::Tensor means, quats, scales, opacities, features, world_from_cam, k_norm, background;
-  gh::RasterSettings settings;
+  gh::splat::RasterSettings settings;
 };
 
 BenchScene MakeScene(int64_t count, int resolution, int64_t batch,
@@ -115,8 +115,8 @@ Row Measure(int64_t count, int resolution, int64_t batch, int threads, double se
   const Clock budget;
   for (int rep = -1; rep < 3 || budget.Elapsed().first < seconds; ++rep) {  // rep -1: warm-up
     const Clock forward;
-    const gh::RenderOutput out =
-        gh::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
+    const gh::splat::RenderOutput out =
+        gh::splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
                             s.k_norm, s.background, s.settings);
     const auto [f_wall, f_cpu] = forward.Elapsed();
     const torch::Tensor loss = (out.features * weights).sum() + out.alpha.sum();
@@ -149,8 +149,8 @@ Row MeasureCuda(int64_t count, int resolution, int64_t batch, double seconds) {
   for (int rep = -3; rep < 10 || budget.Elapsed().first < seconds; ++rep) {  // 3 warm-ups
     torch::cuda::synchronize();
     const Clock forward;
-    const gh::RenderOutput out =
-        gh::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
+    const gh::splat::RenderOutput out =
+        gh::splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
                             s.k_norm, s.background, s.settings);
     const torch::Tensor loss = (out.features * weights).sum() + out.alpha.sum();
     torch::cuda::synchronize();

@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
   std::printf("teacher_bench: %d subjects x %d views, %d threads\n", subjects, views,
               omp_get_max_threads());
   gh::Timer corr_timer;
-  const gh::HairFaceCorrelation c = gh::MeasureHairFaceCorrelation(0, 10000);
+  const gh::teacher::HairFaceCorrelation c = gh::teacher::MeasureHairFaceCorrelation(0, 10000);
   std::printf(
       "hair length correlation over %d seeds: jaw width %.3f, brow ridge %.3f, masculinity %.3f "
       "(%.2fs)\n",
@@ -38,14 +38,14 @@ int main(int argc, char** argv) {
     int images = 0;
     for (int s = 0; s < subjects; ++s) {
       gh::Timer t;
-      const gh::ProceduralTeacher teacher(gh::LatentFromSeed(100 + s));
+      const gh::teacher::ProceduralTeacher teacher(gh::LatentFromSeed(100 + s));
       bake += t.Seconds();
       std::mt19937_64 rng(s);
       for (int v = 0; v < views; ++v) {
         const gh::Pose pose = gh::SamplePose(sampler, rng);
         gh::Timer r;
         const std::clock_t c0 = std::clock();
-        const gh::TeacherRender out =
+        const gh::teacher::TeacherRender out =
             teacher.Render(gh::OrbitCamera(pose.yaw_deg, pose.pitch_deg), res, res);
         render_cpu += static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
         render += r.Seconds();

@@ -44,13 +44,13 @@ int main(int argc, char** argv) {
                       "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float "
                       "y\nproperty float z\nelement face 1\nproperty list uchar int "
                       "vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
-  gh::GaussianCloud cloud;
+  gh::splat::GaussianCloud cloud;
   cloud.means = {0, 0, 0, 0.1f, 0, 0};
   cloud.rgb = {0.5f, 0.5f, 0.5f, 0.2f, 0.3f, 0.4f};
   cloud.opacities = {0.5f, 0.9f};
   cloud.scales = {0.01f, 0.01f, 0.01f, 0.02f, 0.01f, 0.01f};
   cloud.quats = {1, 0, 0, 0, 1, 0, 0, 0};
-  gh::WriteGaussianPly((dir("ply_gaussians") / "a.ply").string(), cloud);
+  gh::splat::WriteGaussianPly((dir("ply_gaussians") / "a.ply").string(), cloud);
   gh::Image image(6, 5, 3, 0.25f);
   image.at(1, 2, 0) = 1.0f;
   gh::WriteImage((dir("png") / "a.png").string(), image);
@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
     std::ofstream(dir(target) / name, std::ios::binary) << head << body;
   };
   const gh::fs::path pca = root / "pca_folder";
-  gh::WriteHairPca(pca.string(), gh::fuzz::TinyPca());
+  gh::geom::WriteHairPca(pca.string(), gh::fuzz::TinyPca());
   for (size_t i = 0; i < gh::fuzz::kPcaFolderFiles.size(); ++i) {
     const std::string& name = gh::fuzz::kPcaFolderFiles[i];
     seed("pca", name, static_cast<char>(i), gh::ReadText(pca / name));

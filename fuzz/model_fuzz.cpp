@@ -41,7 +41,7 @@ void FuzzPca(const uint8_t* data, size_t size) {
   static const fs::path dir = kBase + "_pca";
   static std::map<std::string, std::string> whole;
   if (whole.empty()) {
-    WriteHairPca(dir.string(), fuzz::TinyPca());
+    geom::WriteHairPca(dir.string(), fuzz::TinyPca());
     for (const std::string& name : fuzz::kPcaFolderFiles) whole[name] = ReadText(dir / name);
   }
   for (const auto& [name, bytes] : whole) WriteFile(dir / name, bytes);
@@ -53,7 +53,7 @@ void FuzzPca(const uint8_t* data, size_t size) {
     manifest["file_digests"][name] = FileDigest(dir / name);
     WriteFile(dir / "pca.json", manifest.dump(2));
   }
-  ReadHairPca(dir.string());
+  geom::ReadHairPca(dir.string());
 }
 
 // Rewrites the CRC-32 of each stored record (central directory and local header) to match its

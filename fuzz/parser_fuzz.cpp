@@ -40,7 +40,7 @@ void Parse(const std::string& target, const uint8_t* data, size_t size) {
   } else if (target == "ply_mesh") {
     gh::ReadMesh(WriteInput(data, size, ".ply"));
   } else if (target == "ply_gaussians") {
-    gh::ReadGaussianPly(WriteInput(data, size, ".gs.ply"));
+    gh::splat::ReadGaussianPly(WriteInput(data, size, ".gs.ply"));
   } else if (target == "png") {
     gh::ReadImage(WriteInput(data, size, ".png"));
   } else if (target == "exr") {

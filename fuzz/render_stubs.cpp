@@ -16,13 +16,13 @@ namespace {
 }
 }  // namespace
 
-RenderOutput RenderGaussians(const torch::Tensor&, const torch::Tensor&, const torch::Tensor&,
+splat::RenderOutput splat::RenderGaussians(const torch::Tensor&, const torch::Tensor&, const torch::Tensor&,
                              const torch::Tensor&, const torch::Tensor&, const torch::Tensor&,
-                             const torch::Tensor&, const torch::Tensor&, const RasterSettings&) {
+                             const torch::Tensor&, const torch::Tensor&, const splat::RasterSettings&) {
   RendererCalled("RenderGaussians");
 }
 
-torch::Tensor RenderMeshLabels(const std::vector<LabelMesh>&, const torch::Tensor&,
+torch::Tensor geom::RenderMeshLabels(const std::vector<geom::LabelMesh>&, const torch::Tensor&,
                                const torch::Tensor&, int, int) {
   RendererCalled("RenderMeshLabels");
 }

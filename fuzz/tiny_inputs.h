@@ -17,7 +17,7 @@ inline const std::vector<std::string> kPcaFolderFiles = {
     "faces.npy", "uvs.npy",  "face_uvs.npy"};
 
 // A PCA of three fits of a tetrahedron with UVs: every file of a pca folder, each a few lines.
-inline HairPca TinyPca() {
+inline geom::HairPca TinyPca() {
   TriMesh tmpl;
   tmpl.vertices.resize(4, 3);
   tmpl.vertices << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1;
@@ -28,7 +28,7 @@ inline HairPca TinyPca() {
   std::vector<TriMesh> fits(3, tmpl);
   fits[1].vertices.col(0) *= 1.2;
   fits[2].vertices.col(1) *= 0.9;
-  return ComputeHairPca(tmpl, fits, {"s0", "s1", "s2"}, 2);
+  return geom::ComputeHairPca(tmpl, fits, {"s0", "s1", "s2"}, 2);
 }
 
 // The records LoadGenerator reads (format, generator_config, G_ema) of a generator a few kB big.

@@ -33,31 +33,31 @@ NpyArray MakeTyped(const std::vector<T>& values, const std::vector<int64_t>& sha
   return a;
 }
 
+// Element i of `bytes` read as a little-endian In, converted to Out.
+template <typename In, typename Out>
+void ConvertAll(const uint8_t* bytes, int64_t n, std::vector<Out>* out) {
+  for (int64_t i = 0; i < n; ++i) {
+    In v;
+    std::memcpy(&v, bytes + i * sizeof(In), sizeof(In));
+    (*out)[i] = static_cast<Out>(v);
+  }
+}
+
 template <typename Out>
 std::vector<Out> Convert(const NpyArray& a) {
   const int64_t n = a.NumElements();
   std::vector<Out> out(n);
   const uint8_t* p = a.bytes.data();
-  for (int64_t i = 0; i < n; ++i) {
-    if (a.dtype == "<f4") {
-      float v;
-      std::memcpy(&v, p + i * 4, 4);
-      out[i] = static_cast<Out>(v);
-    } else if (a.dtype == "<f8") {
-      double v;
-      std::memcpy(&v, p + i * 8, 8);
-      out[i] = static_cast<Out>(v);
-    } else if (a.dtype == "<i4") {
-      int32_t v;
-      std::memcpy(&v, p + i * 4, 4);
-      out[i] = static_cast<Out>(v);
-    } else if (a.dtype == "<i8") {
-      int64_t v;
-      std::memcpy(&v, p + i * 8, 8);
-      out[i] = static_cast<Out>(v);
-    } else {
-      out[i] = static_cast<Out>(p[i]);
-    }
+  if (a.dtype == "<f4") {
+    ConvertAll<float>(p, n, &out);
+  } else if (a.dtype == "<f8") {
+    ConvertAll<double>(p, n, &out);
+  } else if (a.dtype == "<i4") {
+    ConvertAll<int32_t>(p, n, &out);
+  } else if (a.dtype == "<i8") {
+    ConvertAll<int64_t>(p, n, &out);
+  } else {
+    ConvertAll<uint8_t>(p, n, &out);
   }
   return out;
 }

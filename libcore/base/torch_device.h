@@ -19,6 +19,19 @@ constexpr bool kBuiltWithCuda =
     false;
 #endif
 
+// Refuses the device of a kernel's input tensors where the kernels cannot run: CUDA in a build
+// without them, or anything but the CPU and CUDA. `what` names the function and the tensor
+// ("RenderGaussians: 'means'").
+inline void RequireKernelDevice(const torch::Device& device, const std::string& what) {
+  if (device.is_cuda() && !kBuiltWithCuda) {
+    throw Error(what + " is a CUDA tensor but this build has no CUDA kernels (configure with a "
+                       "CUDA LibTorch and nvcc, GH_CUDA=ON), or use the CPU");
+  }
+  if (!device.is_cpu() && !device.is_cuda()) {
+    throw Error(what + " is on " + device.str() + "; the kernels run on the CPU or on CUDA devices");
+  }
+}
+
 inline torch::Device ParseTorchDevice(const std::string& device) {
   if (device == "cpu") return torch::kCPU;
   if (device != "cuda" && device.rfind("cuda:", 0) != 0) {

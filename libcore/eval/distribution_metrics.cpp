@@ -17,7 +17,7 @@
 #include "model/train.h"
 #include "teacher/teacher.h"
 
-namespace gh {
+namespace gh::eval {
 
 namespace {
 
@@ -140,7 +140,7 @@ RealPlan PlanReals(const MetricsOptions& o) {
 // Real image `i` of the plan at the metric resolution.
 Image RealImage(const RealPlan& plan, size_t i, int res) {
   if (plan.image_paths.empty()) {
-    ProceduralTeacher teacher(LatentFromSeed(2000000u + static_cast<uint32_t>(i)));
+    teacher::ProceduralTeacher teacher(LatentFromSeed(2000000u + static_cast<uint32_t>(i)));
     return teacher.Render(plan.cameras[i], res, res).rgb;
   }
   const std::string& path = plan.image_paths[i];
@@ -263,4 +263,4 @@ nlohmann::json ComputeDistributionMetrics(const MetricsOptions& o, HeadRenderer&
   return line;
 }
 
-}  // namespace gh
+}  // namespace gh::eval

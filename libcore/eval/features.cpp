@@ -8,7 +8,7 @@
 #include "base/error.h"
 #include "base/fileio.h"
 
-namespace gh {
+namespace gh::eval {
 
 namespace {
 
@@ -206,4 +206,4 @@ std::vector<float> IdentityNetwork::Embed(const std::vector<Image>& images) {
   return std::vector<float>(f.data_ptr<float>(), f.data_ptr<float>() + f.numel());
 }
 
-}  // namespace gh
+}  // namespace gh::eval

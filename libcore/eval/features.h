@@ -14,7 +14,7 @@
 
 #include "base/image.h"
 
-namespace gh {
+namespace gh::eval {
 
 class FeatureExtractor {
  public:
@@ -47,4 +47,4 @@ class IdentityNetwork {
   int input_res_;
 };
 
-}  // namespace gh
+}  // namespace gh::eval

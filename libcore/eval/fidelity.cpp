@@ -13,7 +13,7 @@
 #include "geom/mesh_raster.h"
 #include "model/generator.h"
 
-namespace gh {
+namespace gh::eval {
 
 namespace {
 
@@ -57,15 +57,15 @@ Json CorrelationOrNull(const std::vector<double>& a, const std::vector<double>& 
 
 // The per-view mean of teacher renders: RGB mean, mask where the mean coverage exceeds one half,
 // the majority label.
-TeacherRender MeanRender(const std::vector<TeacherRender>& renders) {
-  const TeacherRender& first = renders.front();
+teacher::TeacherRender MeanRender(const std::vector<teacher::TeacherRender>& renders) {
+  const teacher::TeacherRender& first = renders.front();
   const size_t pixels = first.seg.data.size();
-  TeacherRender mean{Image(first.rgb.width, first.rgb.height, 3, 0.0f),
+  teacher::TeacherRender mean{Image(first.rgb.width, first.rgb.height, 3, 0.0f),
                      LabelImage(first.seg.width, first.seg.height),
                      LabelImage(first.seg.width, first.seg.height)};
   std::vector<double> rgb(pixels * 3, 0.0), cover(pixels, 0.0);
   std::vector<int> votes(pixels * 3, 0);
-  for (const TeacherRender& r : renders) {
+  for (const teacher::TeacherRender& r : renders) {
     for (size_t i = 0; i < rgb.size(); ++i) rgb[i] += r.rgb.data[i];
     for (size_t i = 0; i < pixels; ++i) {
       cover[i] += r.mask.data[i] / 255.0;
@@ -89,7 +89,7 @@ std::vector<LabelImage> MeshLabels(HeadRenderer& renderer, const model::Generato
   for (const Camera& cam : cameras) {
     const torch::Tensor labels =
         model::RenderHeadMeshLabels(renderer.generator(), out.hair_vertices.to(torch::kCPU),
-                                    WorldFromCamTensor({cam}), KNormTensor({cam}), res)[0]
+                                    geom::WorldFromCamTensor({cam}), geom::KNormTensor({cam}), res)[0]
             .contiguous();
     LabelImage seg(res, res);
     const float* l = labels.data_ptr<float>();
@@ -101,7 +101,7 @@ std::vector<LabelImage> MeshLabels(HeadRenderer& renderer, const model::Generato
 }
 
 // Teacher | student | 2 |error| of one view.
-void AddGridRow(const HeadView& v, const TeacherRender& t, std::vector<Image>* grid) {
+void AddGridRow(const HeadView& v, const teacher::TeacherRender& t, std::vector<Image>* grid) {
   Image err = v.rgb;
   for (size_t i = 0; i < err.data.size(); ++i)
     err.data[i] = std::min(1.0f, 2.0f * std::abs(v.rgb.data[i] - t.rgb.data[i]));
@@ -113,7 +113,7 @@ void AddGridRow(const HeadView& v, const TeacherRender& t, std::vector<Image>* g
 }  // namespace
 
 void FidelityAccumulator::Add(const HeadView& v, const LabelImage& mesh_labels,
-                              const TeacherRender& t) {
+                              const teacher::TeacherRender& t) {
   psnr_ += Psnr(v.rgb, t.rgb);
   const RegionError region = SquaredErrorByLabel(v.rgb, t.rgb, t.seg, 3);
   for (int k = 0; k < 3; ++k)
@@ -144,7 +144,7 @@ void FidelityAccumulator::Add(const HeadView& v, const LabelImage& mesh_labels,
   ++views_;
 }
 
-void FidelityAccumulator::AddBaseline(const TeacherRender& b, const TeacherRender& t) {
+void FidelityAccumulator::AddBaseline(const teacher::TeacherRender& b, const teacher::TeacherRender& t) {
   base_psnr_ += Psnr(b.rgb, t.rgb);
   base_iou_ += MaskIou(b.mask, t.mask);
   base_miou_ += FaceHairMiou(b.seg, t.seg);
@@ -236,8 +236,8 @@ FidelityEvaluation::FidelityEvaluation(const FidelitySet& set) : set_(set) {
       const Pose p = SamplePose(poses, rng);
       cams.push_back(OrbitCamera(p.yaw_deg, p.pitch_deg));
     }
-    const ProceduralTeacher teacher(LatentFromSeed(seed));
-    std::vector<TeacherRender> renders;
+    const teacher::ProceduralTeacher teacher(LatentFromSeed(seed));
+    std::vector<teacher::TeacherRender> renders;
     for (const Camera& cam : cams) renders.push_back(teacher.Render(cam, res, res));
     cameras_.push_back(cams);
     teacher_.push_back(std::move(renders));
@@ -245,15 +245,15 @@ FidelityEvaluation::FidelityEvaluation(const FidelitySet& set) : set_(set) {
   if (set_.baseline_subjects <= 0) return;
   // Baseline: the mean teacher image of other subjects at each view (the best a model that
   // ignores z can do in L2), its mask and its majority label.
-  std::vector<std::unique_ptr<ProceduralTeacher>> others;
+  std::vector<std::unique_ptr<teacher::ProceduralTeacher>> others;
   for (int i = 0; i < set_.baseline_subjects; ++i) {
-    others.push_back(std::make_unique<ProceduralTeacher>(
+    others.push_back(std::make_unique<teacher::ProceduralTeacher>(
         LatentFromSeed(kBaselineSeed + static_cast<uint32_t>(i))));
   }
   for (const auto& cams : cameras_) {
-    std::vector<TeacherRender> means;
+    std::vector<teacher::TeacherRender> means;
     for (const Camera& cam : cams) {
-      std::vector<TeacherRender> renders;
+      std::vector<teacher::TeacherRender> renders;
       for (const auto& t : others) renders.push_back(t->Render(cam, res, res));
       means.push_back(MeanRender(renders));
     }
@@ -292,4 +292,4 @@ Json FidelityEvaluation::Evaluate(HeadRenderer& renderer, std::vector<Image>* gr
   return acc.Results();
 }
 
-}  // namespace gh
+}  // namespace gh::eval

@@ -6,7 +6,7 @@
 
 #include "base/error.h"
 
-namespace gh {
+namespace gh::eval {
 
 void FeatureStats::Add(const float* feature) {
   if (count_ == 0 && sum_.size() == 0) {
@@ -249,4 +249,4 @@ double Correlation(const std::vector<double>& a, const std::vector<double>& b) {
   return sab / std::sqrt(saa * sbb);
 }
 
-}  // namespace gh
+}  // namespace gh::eval

@@ -7,7 +7,7 @@
 
 #include "base/image.h"
 
-namespace gh {
+namespace gh::eval {
 
 // Running mean and covariance of feature vectors (double precision, unbiased covariance as
 // numpy.cov with rowvar=False).
@@ -76,4 +76,4 @@ SilhouetteError CompareSilhouettes(const LabelImage& student_labels,
 // Pearson correlation of two equally long series (NaN when either is constant or n < 2).
 double Correlation(const std::vector<double>& a, const std::vector<double>& b);
 
-}  // namespace gh
+}  // namespace gh::eval

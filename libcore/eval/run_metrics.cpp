@@ -17,7 +17,7 @@
 #include "io/runrecord.h"
 #include "model/train.h"
 
-namespace gh {
+namespace gh::eval {
 
 namespace {
 
@@ -140,4 +140,4 @@ void RunMetrics(const MetricsOptions& o, HeadRenderer& renderer) {
   }
 }
 
-}  // namespace gh
+}  // namespace gh::eval

@@ -8,7 +8,7 @@
 #include "base/options.h"
 #include "model/head_renderer.h"
 
-namespace gh {
+namespace gh::eval {
 
 // The options of the metrics (render's --metrics and what they evaluate on).
 #define GH_METRICS_OPTIONS(X)                                                                   \
@@ -50,4 +50,4 @@ void CheckMetricList(const std::string& metrics);
 // Computes the metrics `options.metrics` names for the renderer's generator.
 void RunMetrics(const MetricsOptions& options, HeadRenderer& renderer);
 
-}  // namespace gh
+}  // namespace gh::eval

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <type_traits>
 
 #include "base/error.h"
 #include "base/log.h"
@@ -13,19 +14,25 @@
 #include "geom/mesh_raster.h"
 #include "geom/poisson.h"
 
-namespace gh {
+namespace gh::geom {
 namespace {
 
 constexpr uint8_t kHairLabel = 2;
 
-torch::Tensor VerticesTensor(const Eigen::MatrixX3d& v) {
-  torch::Tensor t = torch::empty({v.rows(), 3}, torch::kFloat64);
-  auto a = t.accessor<double, 2>();
-  for (Eigen::Index i = 0; i < v.rows(); ++i) {
-    for (int c = 0; c < 3; ++c) a[i][c] = v(i, c);
+// An N x 3 Eigen matrix as an N x 3 tensor: float64 for vertices, int64 for face indices.
+template <typename Matrix>
+torch::Tensor RowsTensor(const Matrix& m) {
+  using Scalar = std::conditional_t<std::is_integral_v<typename Matrix::Scalar>, int64_t, double>;
+  torch::Tensor t =
+      torch::empty({m.rows(), 3}, std::is_integral_v<Scalar> ? torch::kInt64 : torch::kFloat64);
+  auto a = t.accessor<Scalar, 2>();
+  for (Eigen::Index i = 0; i < m.rows(); ++i) {
+    for (int c = 0; c < 3; ++c) a[i][c] = m(i, c);
   }
   return t;
 }
+torch::Tensor VerticesTensor(const Eigen::MatrixX3d& v) { return RowsTensor(v); }
+torch::Tensor FacesTensor(const Eigen::MatrixX3i& f) { return RowsTensor(f); }
 
 Eigen::MatrixX3d VerticesMatrix(const torch::Tensor& t) {
   torch::Tensor c = t.detach().to(torch::kFloat64).contiguous();
@@ -37,14 +44,6 @@ Eigen::MatrixX3d VerticesMatrix(const torch::Tensor& t) {
   return v;
 }
 
-torch::Tensor FacesTensor(const Eigen::MatrixX3i& f) {
-  torch::Tensor t = torch::empty({f.rows(), 3}, torch::kInt64);
-  auto a = t.accessor<int64_t, 2>();
-  for (Eigen::Index i = 0; i < f.rows(); ++i) {
-    for (int c = 0; c < 3; ++c) a[i][c] = f(i, c);
-  }
-  return t;
-}
 
 // Hair fraction of each render pixel: box average of the capture's hair mask over the source
 // pixels whose centres fall in the render pixel (nearest pixel when upsampling).
@@ -352,4 +351,4 @@ Image HairFitOverlay(const io::Capture& capture, const TriMesh& tmpl, const TriM
   return MakeGrid(cells, static_cast<int>(shown.size()));
 }
 
-}  // namespace gh
+}  // namespace gh::geom

@@ -13,7 +13,7 @@
 #include "base/options.h"
 #include "io/capture.h"
 
-namespace gh {
+namespace gh::geom {
 
 // Flip barrier on the solved mesh: r = deformed face area projected on the template normal /
 // template area (r <= 0 is a flipped face). It acts on the realised mesh because that is where
@@ -67,4 +67,4 @@ double HairIou(const TriMesh& hair, const TriMesh* head, const Camera& camera,
 // Faces whose normal turned against the template's.
 int CountFlippedFaces(const TriMesh& tmpl, const Eigen::MatrixX3d& deformed);
 
-}  // namespace gh
+}  // namespace gh::geom

@@ -3,10 +3,11 @@
 #include <string>
 
 #include "base/error.h"
+#include "base/torch_device.h"
 #include "geom/mesh_raster_cuda.h"
 #include "geom/mesh_raster_math.h"
 
-namespace gh {
+namespace gh::geom {
 namespace {
 
 [[maybe_unused]] constexpr const char* kNoCudaBuild =
@@ -192,14 +193,7 @@ torch::Tensor RenderMeshLabels(const std::vector<LabelMesh>& meshes,
   if (meshes.empty()) throw Error("RenderMeshLabels: no meshes");
   if (width <= 0 || height <= 0) throw Error("RenderMeshLabels: image size must be positive");
   const torch::Device device = meshes[0].vertices.device();
-  if (device.is_cuda()) {
-#if !defined(GH_WITH_CUDA)
-    throw Error(kNoCudaBuild);
-#endif
-  } else if (!device.is_cpu()) {
-    throw Error("RenderMeshLabels: mesh 0's vertices are on " + device.str() +
-                "; the mesh rasterizer runs on the CPU or on CUDA devices");
-  }
+  RequireKernelDevice(device, "RenderMeshLabels: mesh 0's vertices");
   const int64_t batch = world_from_cam.size(0);
   if (world_from_cam.dim() != 3 || world_from_cam.size(1) != 4 || world_from_cam.size(2) != 4 ||
       k_norm.dim() != 3 || k_norm.size(0) != batch || k_norm.size(1) != 3 || k_norm.size(2) != 3) {
@@ -235,26 +229,28 @@ torch::Tensor RenderMeshLabels(const std::vector<LabelMesh>& meshes,
                                      static_cast<int64_t>(width), static_cast<int64_t>(height));
 }
 
-torch::Tensor WorldFromCamTensor(const std::vector<Camera>& cameras) {
-  torch::Tensor out = torch::empty({static_cast<int64_t>(cameras.size()), 4, 4}, torch::kFloat64);
+namespace {
+// The N x N matrix `matrix_of(camera)` of every camera as one [B,N,N] float64 tensor.
+template <int N, typename MatrixOf>
+torch::Tensor CameraMatrices(const std::vector<Camera>& cameras, const MatrixOf& matrix_of) {
+  torch::Tensor out = torch::empty({static_cast<int64_t>(cameras.size()), N, N}, torch::kFloat64);
   auto a = out.accessor<double, 3>();
   for (size_t b = 0; b < cameras.size(); ++b) {
-    for (int r = 0; r < 4; ++r) {
-      for (int c = 0; c < 4; ++c) a[b][r][c] = cameras[b].world_from_cam(r, c);
+    const auto& m = matrix_of(cameras[b]);
+    for (int r = 0; r < N; ++r) {
+      for (int c = 0; c < N; ++c) a[b][r][c] = m(r, c);
     }
   }
   return out;
+}
+}  // namespace
+
+torch::Tensor WorldFromCamTensor(const std::vector<Camera>& cameras) {
+  return CameraMatrices<4>(cameras, [](const Camera& c) -> const auto& { return c.world_from_cam; });
 }
 
 torch::Tensor KNormTensor(const std::vector<Camera>& cameras) {
-  torch::Tensor out = torch::empty({static_cast<int64_t>(cameras.size()), 3, 3}, torch::kFloat64);
-  auto a = out.accessor<double, 3>();
-  for (size_t b = 0; b < cameras.size(); ++b) {
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) a[b][r][c] = cameras[b].k_norm(r, c);
-    }
-  }
-  return out;
+  return CameraMatrices<3>(cameras, [](const Camera& c) -> const auto& { return c.k_norm; });
 }
 
-}  // namespace gh
+}  // namespace gh::geom

@@ -15,7 +15,7 @@
 #include "base/camera.h"
 #include "base/raster.h"
 
-namespace gh {
+namespace gh::geom {
 
 struct LabelMesh {
   torch::Tensor vertices;  // [B,V,3] world positions (float or double), may require grad
@@ -34,4 +34,4 @@ torch::Tensor RenderMeshLabels(const std::vector<LabelMesh>& meshes,
 torch::Tensor WorldFromCamTensor(const std::vector<Camera>& cameras);
 torch::Tensor KNormTensor(const std::vector<Camera>& cameras);
 
-}  // namespace gh
+}  // namespace gh::geom

@@ -7,7 +7,7 @@
 #include "base/fileio.h"
 #include "base/npy.h"
 #include "io/formats.h"
-namespace gh {
+namespace gh::geom {
 namespace {
 
 std::vector<double> ReadNpyShaped(const fs::path& path, const std::vector<int64_t>& shape) {
@@ -294,4 +294,4 @@ torch::Tensor HairPcaModel::Vertices(const torch::Tensor& theta) const {
   return flat.view({theta.size(0), -1, 3});
 }
 
-}  // namespace gh
+}  // namespace gh::geom

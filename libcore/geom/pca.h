@@ -15,7 +15,7 @@
 
 #include "base/mesh.h"
 
-namespace gh {
+namespace gh::geom {
 
 struct HairPca {
   Eigen::VectorXd mean;                      // 3V, vertex-major (x0 y0 z0 x1 ...)
@@ -70,4 +70,4 @@ class HairPcaModel {
   int num_valid_ = 0;
 };
 
-}  // namespace gh
+}  // namespace gh::geom

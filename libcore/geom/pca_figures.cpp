@@ -5,7 +5,7 @@
 
 #include "geom/plot.h"
 
-namespace gh {
+namespace gh::geom {
 
 Image PcaExplainedVariancePlot(const HairPca& pca) {
   double cumulative = 0.0;
@@ -43,4 +43,4 @@ Image PcaModesPicture(const HairPca& pca, int components, int cell) {
   return MakeGrid(cells, 6);
 }
 
-}  // namespace gh
+}  // namespace gh::geom

@@ -3,7 +3,7 @@
 #include "base/image.h"
 #include "geom/pca.h"
 
-namespace gh {
+namespace gh::geom {
 
 // Cumulative explained variance over components 0..K (y: 0..1, grid at quarters), 480 x 320.
 Image PcaExplainedVariancePlot(const HairPca& pca);
@@ -12,4 +12,4 @@ Image PcaExplainedVariancePlot(const HairPca& pca);
 // alone when there are none.
 Image PcaModesPicture(const HairPca& pca, int components, int cell);
 
-}  // namespace gh
+}  // namespace gh::geom

@@ -5,7 +5,7 @@
 
 #include "base/raster.h"
 
-namespace gh {
+namespace gh::geom {
 namespace {
 
 void SetPixel(Image& image, int x, int y, const Eigen::Vector3f& colour) {
@@ -110,4 +110,4 @@ Camera FramingCamera(const Eigen::Vector3d& centre, double radius, double yaw_de
   return OrbitCamera(yaw_deg, pitch_deg, distance, centre);
 }
 
-}  // namespace gh
+}  // namespace gh::geom

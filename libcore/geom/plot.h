@@ -8,7 +8,7 @@
 #include "base/image.h"
 #include "base/mesh.h"
 
-namespace gh {
+namespace gh::geom {
 
 struct PlotSeries {
   std::vector<double> x, y;
@@ -32,4 +32,4 @@ Image RenderShaded(const std::vector<const TriMesh*>& meshes,
 Camera FramingCamera(const Eigen::Vector3d& centre, double radius, double yaw_deg,
                      double pitch_deg = 0.0);
 
-}  // namespace gh
+}  // namespace gh::geom

@@ -5,7 +5,7 @@
 
 #include "base/error.h"
 
-namespace gh {
+namespace gh::geom {
 namespace {
 
 int FindRoot(std::vector<int>& parent, int v) {
@@ -179,13 +179,7 @@ PoissonSolver::PoissonSolver(const TriMesh& tmpl)
   }
 }
 
-Eigen::MatrixXd PoissonSolver::SolveCentred(const Eigen::MatrixXd& p) const {
-  if (p.rows() != 3 * num_faces_ || p.cols() % 3 != 0) {
-    throw Error("PoissonSolver: right-hand side has the wrong shape");
-  }
-  Eigen::MatrixXd weighted = p;
-  for (int f = 0; f < num_faces_; ++f) weighted.middleRows(3 * f, 3) *= face_area_[f];
-  const Eigen::MatrixXd rhs = gradient_.transpose() * weighted;  // V x 3B
+Eigen::MatrixXd PoissonSolver::SolvePinned(const Eigen::MatrixXd& rhs) const {
   const int num_free = num_vertices_ - NumComponents();
   Eigen::MatrixXd reduced(num_free, rhs.cols());
   for (int i = 0; i < num_vertices_; ++i) {
@@ -196,6 +190,17 @@ Eigen::MatrixXd PoissonSolver::SolveCentred(const Eigen::MatrixXd& p) const {
   for (int i = 0; i < num_vertices_; ++i) {
     if (free_index_[i] >= 0) x.row(i) = solved.row(free_index_[i]);
   }
+  return x;
+}
+
+Eigen::MatrixXd PoissonSolver::SolveCentred(const Eigen::MatrixXd& p) const {
+  if (p.rows() != 3 * num_faces_ || p.cols() % 3 != 0) {
+    throw Error("PoissonSolver: right-hand side has the wrong shape");
+  }
+  Eigen::MatrixXd weighted = p;
+  for (int f = 0; f < num_faces_; ++f) weighted.middleRows(3 * f, 3) *= face_area_[f];
+  const Eigen::MatrixXd rhs = gradient_.transpose() * weighted;  // V x 3B
+  Eigen::MatrixXd x = SolvePinned(rhs);
   // Place each component: its mean at the template component's offset from the centroid.
   Eigen::MatrixXd mean = Eigen::MatrixXd::Zero(NumComponents(), x.cols());
   for (int i = 0; i < num_vertices_; ++i) mean.row(component_of_vertex_[i]) += x.row(i);
@@ -217,16 +222,7 @@ Eigen::MatrixXd PoissonSolver::SolveCentredAdjoint(const Eigen::MatrixXd& grad_v
   for (int i = 0; i < num_vertices_; ++i) mean.row(component_of_vertex_[i]) += g.row(i);
   for (int c = 0; c < NumComponents(); ++c) mean.row(c) /= component_size_[c];
   for (int i = 0; i < num_vertices_; ++i) g.row(i) -= mean.row(component_of_vertex_[i]);
-  const int num_free = num_vertices_ - NumComponents();
-  Eigen::MatrixXd reduced(num_free, g.cols());
-  for (int i = 0; i < num_vertices_; ++i) {
-    if (free_index_[i] >= 0) reduced.row(free_index_[i]) = g.row(i);
-  }
-  Eigen::MatrixXd solved = num_free > 0 ? Eigen::MatrixXd(factor_->solve(reduced)) : reduced;
-  Eigen::MatrixXd y = Eigen::MatrixXd::Zero(num_vertices_, g.cols());
-  for (int i = 0; i < num_vertices_; ++i) {
-    if (free_index_[i] >= 0) y.row(i) = solved.row(free_index_[i]);
-  }
+  const Eigen::MatrixXd y = SolvePinned(g);
   Eigen::MatrixXd grad_p = gradient_ * y;
   for (int f = 0; f < num_faces_; ++f) grad_p.middleRows(3 * f, 3) *= face_area_[f];
   return grad_p;
@@ -264,4 +260,4 @@ torch::Tensor PoissonSolver::Solve(const torch::Tensor& jacobians,
   return PoissonFunction::apply(jacobians, translation, reinterpret_cast<int64_t>(this));
 }
 
-}  // namespace gh
+}  // namespace gh::geom

@@ -18,7 +18,7 @@
 
 #include "base/mesh.h"
 
-namespace gh {
+namespace gh::geom {
 
 class PoissonSolver {
  public:
@@ -47,6 +47,10 @@ class PoissonSolver {
   const Eigen::VectorXd& FaceAreas() const { return face_area_; }
 
  private:
+  // The Laplacian solved for the free vertices with the right-hand side `rhs` (V x C; rows of
+  // pinned vertices ignored); pinned vertices get 0.
+  Eigen::MatrixXd SolvePinned(const Eigen::MatrixXd& rhs) const;
+
   int num_vertices_ = 0;
   int num_faces_ = 0;
   Eigen::SparseMatrix<double> gradient_;  // 3F x V
@@ -59,4 +63,4 @@ class PoissonSolver {
   std::shared_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> factor_;
 };
 
-}  // namespace gh
+}  // namespace gh::geom

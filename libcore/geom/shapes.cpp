@@ -6,7 +6,7 @@
 #include "base/camera.h"
 #include "base/error.h"
 
-namespace gh {
+namespace gh::geom {
 
 TriMesh MakeSphereCap(double radius, double max_polar_rad, int rings, int segments,
                       const Eigen::Vector3d& centre) {
@@ -83,4 +83,4 @@ TriMesh MakeSphere(double radius, int rings, int segments, const Eigen::Vector3d
   return MakeSphereCap(radius, kPi, rings, segments, centre);
 }
 
-}  // namespace gh
+}  // namespace gh::geom

@@ -5,7 +5,7 @@
 
 #include "base/mesh.h"
 
-namespace gh {
+namespace gh::geom {
 
 // Cap of a sphere around +y: the pole at centre + radius * y, `rings` rings of `segments` vertices
 // down to polar angle `max_polar_rad` (pi gives a closed sphere with a bottom pole). Faces are
@@ -15,4 +15,4 @@ TriMesh MakeSphereCap(double radius, double max_polar_rad, int rings, int segmen
 TriMesh MakeSphere(double radius, int rings, int segments,
                    const Eigen::Vector3d& centre = Eigen::Vector3d::Zero());
 
-}  // namespace gh
+}  // namespace gh::geom

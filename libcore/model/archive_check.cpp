@@ -8,6 +8,7 @@
 #include <map>
 #include <regex>
 #include <set>
+#include <string_view>
 #include <utility>
 
 #include "base/error.h"
@@ -57,80 +58,34 @@ std::vector<std::string> PickleGlobals(const std::string& path, const std::strin
     ++*at;
     return text;
   };
+  // Opcodes by their argument: none, a fixed number of bytes, or a length prefix of 4 or 1 bytes.
+  const std::string_view no_argument(")}](t\x85\x86\x87usbRQ\x88\x89Nae\x81");
+  const std::string_view bytes1("\x80Kqh"), bytes2("M"), bytes4("Jrj"), bytes8("G");
+  const std::string_view prefixed4("XB"), prefixed1("C\x8a");
   while (p < size) {
     const size_t at = p;
-    const uint8_t op = static_cast<uint8_t>(data[p++]);
-    switch (op) {
-      case 0x80:
-      case 'K':
-      case 'q':
-      case 'h':
-        need(p, 1);
-        p += 1;
-        break;
-      case 'M':
-        need(p, 2);
-        p += 2;
-        break;
-      case 'J':
-      case 'r':
-      case 'j':
-        need(p, 4);
-        p += 4;
-        break;
-      case 'G':
-        need(p, 8);
-        p += 8;
-        break;
-      case 'X':
-      case 'B': {
-        const uint64_t n = length(p, 4);
-        p += 4;
-        need(p, n);
-        p += n;
-        break;
-      }
-      case 'C':
-      case 0x8a: {
-        const uint64_t n = length(p, 1);
-        p += 1;
-        need(p, n);
-        p += n;
-        break;
-      }
-      case 'c': {
-        const std::string module = line(&p);
-        globals.push_back(module + " " + line(&p));
-        break;
-      }
-      case ')':
-      case '}':
-      case ']':
-      case '(':
-      case 't':
-      case 0x85:
-      case 0x86:
-      case 0x87:
-      case 'u':
-      case 's':
-      case 'b':
-      case 'R':
-      case 'Q':
-      case 0x88:
-      case 0x89:
-      case 'N':
-      case 'a':
-      case 'e':
-      case 0x81:
-        break;
-      case '.':
-        if (p != size) fail(at, "bytes after STOP");
-        return globals;
-      default: {
-        static const char* hex = "0123456789abcdef";
-        fail(at, std::string("unexpected opcode 0x") + hex[op >> 4] + hex[op & 15]);
-      }
+    const char op = data[p++];
+    const auto in = [op](std::string_view set) { return set.find(op) != std::string_view::npos; };
+    size_t argument = 0;
+    if (in(bytes1) || in(bytes2) || in(bytes4) || in(bytes8)) {
+      argument = in(bytes1) ? 1 : in(bytes2) ? 2 : in(bytes4) ? 4 : 8;
+    } else if (in(prefixed4) || in(prefixed1)) {
+      const int prefix = in(prefixed4) ? 4 : 1;
+      argument = length(p, prefix);
+      p += prefix;
+    } else if (op == 'c') {
+      const std::string module = line(&p);
+      globals.push_back(module + " " + line(&p));
+    } else if (op == '.') {
+      if (p != size) fail(at, "bytes after STOP");
+      return globals;
+    } else if (!in(no_argument)) {
+      static const char* hex = "0123456789abcdef";
+      const auto code = static_cast<uint8_t>(op);
+      fail(at, std::string("unexpected opcode 0x") + hex[code >> 4] + hex[code & 15]);
     }
+    need(p, argument);
+    p += argument;
   }
   Corrupt(path, "pickle " + record + " ends without STOP");
 }

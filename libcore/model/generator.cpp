@@ -39,7 +39,7 @@ torch::Tensor MeshFacesTensor(const TriMesh& mesh) {
 
 TexelSet MakeTexelSet(const TriMesh& mesh, int texture_res, const std::string& what) {
   if (!mesh.HasUvs()) throw InputError(what, "template mesh has no UV layout");
-  const TexelMap map = BuildTexelMap(mesh, texture_res);
+  const templates::TexelMap map = templates::BuildTexelMap(mesh, texture_res);
   // Surface area per texel of each triangle: 3D area / UV area / T^2 (the UV map's local scale).
   std::vector<double> texel_area_mm2(mesh.NumFaces(), 0.0);
   for (int f = 0; f < mesh.NumFaces(); ++f) {
@@ -391,10 +391,10 @@ RenderedBatch RenderGenerated(const Generator& generator, const GeneratorOutput&
   // White behind RGB and uv (GGHead's uv TV un-blends against white), background label [1,0,0].
   auto background =
       torch::tensor({1.0f, 1.0f, 1.0f, 1.0f, 0.0f, 0.0f, 1.0f, 1.0f}, opts).expand({batch, 8});
-  RasterSettings settings;
+  splat::RasterSettings settings;
   settings.width = resolution;
   settings.height = resolution;
-  auto render = RenderGaussians(torch::cat({out.face.means, out.hair.means}, 1),
+  auto render = splat::RenderGaussians(torch::cat({out.face.means, out.hair.means}, 1),
                                 torch::cat({out.face.quats, out.hair.quats}, 1),
                                 torch::cat({out.face.scales, out.hair.scales}, 1),
                                 torch::cat({out.face.opacities, out.hair.opacities}, 1),
@@ -419,11 +419,11 @@ torch::Tensor RenderHeadMeshLabels(const Generator& generator, const torch::Tens
                                    const torch::Tensor& world_from_cam, const torch::Tensor& k_norm,
                                    int resolution) {
   const int64_t batch = hair_vertices.size(0);
-  std::vector<LabelMesh> meshes;
+  std::vector<geom::LabelMesh> meshes;
   meshes.push_back({generator->face_vertices.unsqueeze(0).expand({batch, -1, -1}).contiguous(),
                     generator->face_faces, 1.0f});
   meshes.push_back({hair_vertices, generator->hair_faces, 2.0f});
-  return RenderMeshLabels(meshes, world_from_cam, k_norm, resolution, resolution);
+  return geom::RenderMeshLabels(meshes, world_from_cam, k_norm, resolution, resolution);
 }
 
 }  // namespace gh::model

@@ -193,10 +193,10 @@ std::vector<HeadView> HeadRenderer::RenderViews(const model::GeneratorOutput& ou
       {torch::cat({rep(face.rgb), seg_face}, -1), torch::cat({rep(hair.rgb), seg_hair}, -1)}, 1);
   torch::Tensor background =
       torch::tensor({1.0f, 1.0f, 1.0f, 1.0f, 0.0f, 0.0f}, opts).expand({n, 6});
-  RasterSettings settings;
+  splat::RasterSettings settings;
   settings.width = resolution;
   settings.height = resolution;
-  auto r = RenderGaussians(
+  auto r = splat::RenderGaussians(
       means, quats, scales, opac, features.contiguous(), CameraTensors(cameras, true).to(device_),
       CameraTensors(cameras, false).to(device_), background.contiguous(), settings);
   torch::Tensor feat = r.features.to(torch::kCPU).permute({0, 3, 1, 2});  // [n,6,H,W]
@@ -266,12 +266,12 @@ std::vector<Image> HeadRenderer::RenderRgb(const model::GeneratorOutput& out,
   return images;
 }
 
-GaussianCloud HeadRenderer::ExportGaussians(const model::GeneratorOutput& out, int index,
+splat::GaussianCloud HeadRenderer::ExportGaussians(const model::GeneratorOutput& out, int index,
                                             const std::string& part) const {
   if (part != "all" && part != "hair" && part != "face") {
     throw OptionError("part", "must be all, hair or face");
   }
-  GaussianCloud cloud;
+  splat::GaussianCloud cloud;
   auto append = [&](const model::GaussianBatch& g) {
     auto flat = [&](const torch::Tensor& t, std::vector<float>& dst) {
       torch::Tensor c = t[index].detach().to(torch::kCPU, torch::kFloat32).contiguous();

@@ -51,7 +51,7 @@ class HeadRenderer {
                                const std::vector<Camera>& cameras, int resolution);
 
   // Gaussians of item `index`: "all", "hair" or "face".
-  GaussianCloud ExportGaussians(const model::GeneratorOutput& out, int index,
+  splat::GaussianCloud ExportGaussians(const model::GeneratorOutput& out, int index,
                                 const std::string& part) const;
   TriMesh HairMesh(const model::GeneratorOutput& out, int index) const;
   TriMesh FaceMesh() const;

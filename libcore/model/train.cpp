@@ -36,7 +36,7 @@ GeneratorAssets LoadGeneratorAssets(const std::string& templates_dir, const std:
   const TriMesh face = ReadMesh((fs::path(templates_dir) / "face.obj").string());
   const TriMesh hair = ReadMesh((fs::path(templates_dir) / "hair.obj").string());
   RequireDir(pca_dir, "hair PCA folder");
-  const HairBasis basis = HairBasisFromPca(ReadHairPca(pca_dir));
+  const HairBasis basis = HairBasisFromPca(geom::ReadHairPca(pca_dir));
   return BuildGeneratorAssets(face, hair, basis, texture_res, templates_dir + " with " + pca_dir);
 }
 
@@ -73,9 +73,9 @@ std::map<std::string, double> GeneratorTermWeights(const TrainOptions& o) {
           {"scale", o.lambda_scale},       {"uv", o.lambda_uv}};
 }
 
-HairBasis HairBasisFromPca(const HairPca& pca) {
+HairBasis HairBasisFromPca(const geom::HairPca& pca) {
   torch::NoGradGuard no_grad;
-  const HairPcaModel model(pca);
+  const geom::HairPcaModel model(pca);
   const int k = model.NumComponents();
   auto zero = torch::zeros({1, k});
   HairBasis basis;

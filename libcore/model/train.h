@@ -31,7 +31,7 @@ std::map<std::string, double> GeneratorTermWeights(const TrainOptions& options);
 
 // The linear hair model of a PCA as mean + basis (read off the model at theta = 0 and unit
 // vectors).
-HairBasis HairBasisFromPca(const HairPca& pca);
+HairBasis HairBasisFromPca(const geom::HairPca& pca);
 
 // Batch of a generator sampled for viewing: z from seeds [B,512].
 torch::Tensor LatentsFromSeeds(const std::vector<uint32_t>& seeds);

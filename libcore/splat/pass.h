@@ -29,7 +29,7 @@ struct PassShape {
   int threads;           // OpenMP threads of the pixel loops
 };
 
-inline PassShape MakePassShape(const Inputs& in, const RasterSettings& settings) {
+inline PassShape MakePassShape(const Inputs& in, const splat::RasterSettings& settings) {
   PassShape s;
   s.batch = in.means.size(0);
   s.count = in.means.size(1);

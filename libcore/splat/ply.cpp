@@ -9,7 +9,7 @@
 #include "base/error.h"
 #include "base/fileio.h"
 
-namespace gh {
+namespace gh::splat {
 namespace {
 
 constexpr double kMinOpacity = 1e-6;
@@ -212,4 +212,4 @@ GaussianCloud ReadGaussianPly(const std::string& path) {
   return cloud;
 }
 
-}  // namespace gh
+}  // namespace gh::splat

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-namespace gh {
+namespace gh::splat {
 
 constexpr double kShC0 = 0.28209479177387814;  // degree-0 spherical harmonic, 1 / (2 sqrt(pi))
 
@@ -38,4 +38,4 @@ GaussianCloud ReadGaussianPly(const std::string& path);
 // The exact header WriteGaussianPly writes for `count` Gaussians with `num_rest` f_rest properties.
 std::string GaussianPlyHeader(size_t count, int num_rest);
 
-}  // namespace gh
+}  // namespace gh::splat

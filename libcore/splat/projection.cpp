@@ -71,7 +71,7 @@ struct Projection {
 // Returns false when the Gaussian is culled by the depth range.
 template <typename T>
 bool ProjectCore(const PixelCamera<T>& cam, const T* mean, const T* quat, const T* scale,
-                 const RasterSettings& settings, Projection<T>* p) {
+                 const splat::RasterSettings& settings, Projection<T>* p) {
   const Vec3<T> mean_world(mean[0], mean[1], mean[2]);
   p->mean_cam = cam.cam_from_world_rotation * mean_world + cam.cam_from_world_translation;
   const T z = p->mean_cam.z();
@@ -95,10 +95,10 @@ bool ProjectCore(const PixelCamera<T>& cam, const T* mean, const T* quat, const 
 
 template <typename T>
 bool ProjectGaussian(const PixelCamera<T>& cam, const T* mean, const T* quat, const T* scale,
-                     T opacity, const RasterSettings& settings, Splat<T>* out) {
+                     T opacity, const splat::RasterSettings& settings, Splat<T>* out) {
   if (!(AllFinite(mean, 3) && AllFinite(quat, 4) && AllFinite(scale, 3) && AllFinite(&opacity, 1)))
     return false;
-  if (!(opacity >= T(kSplatMinAlpha))) return false;
+  if (!(opacity >= T(splat::kSplatMinAlpha))) return false;
   Projection<T> p;
   if (!ProjectCore(cam, mean, quat, scale, settings, &p)) return false;
   if (!(p.det > T(0))) return false;
@@ -108,7 +108,7 @@ bool ProjectGaussian(const PixelCamera<T>& cam, const T* mean, const T* quat, co
 
 template <typename T>
 void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* quat,
-                             const T* scale, const RasterSettings& settings, T grad_mean_x,
+                             const T* scale, const splat::RasterSettings& settings, T grad_mean_x,
                              T grad_mean_y, T grad_conic_a, T grad_conic_b, T grad_conic_c,
                              T grad_depth, T* grad_mean, T* grad_quat, T* grad_scale) {
   Projection<T> p;
@@ -167,9 +167,9 @@ void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* 
 #define GH_SPLAT_INSTANTIATE(T)                                                              \
   template PixelCamera<T> MakePixelCamera(const T*, const T*, int, int);                     \
   template bool ProjectGaussian(const PixelCamera<T>&, const T*, const T*, const T*, T,      \
-                                const RasterSettings&, Splat<T>*);                           \
+                                const splat::RasterSettings&, Splat<T>*);                           \
   template void ProjectGaussianBackward(const PixelCamera<T>&, const T*, const T*, const T*, \
-                                        const RasterSettings&, T, T, T, T, T, T, T*, T*, T*);
+                                        const splat::RasterSettings&, T, T, T, T, T, T, T*, T*, T*);
 GH_SPLAT_INSTANTIATE(float)
 GH_SPLAT_INSTANTIATE(double)
 #undef GH_SPLAT_INSTANTIATE

@@ -34,12 +34,12 @@ struct Splat {
 // opacity below 1/255, depth outside [near, far], a degenerate 2D covariance, or off the image.
 template <typename T>
 bool ProjectGaussian(const PixelCamera<T>& cam, const T* mean, const T* quat, const T* scale,
-                     T opacity, const RasterSettings& settings, Splat<T>* out);
+                     T opacity, const splat::RasterSettings& settings, Splat<T>* out);
 
 // Backward of ProjectGaussian's pixel mean, conic and depth to mean, quaternion and scale.
 template <typename T>
 void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* quat,
-                             const T* scale, const RasterSettings& settings, T grad_mean_x,
+                             const T* scale, const splat::RasterSettings& settings, T grad_mean_x,
                              T grad_mean_y, T grad_conic_a, T grad_conic_b, T grad_conic_c,
                              T grad_depth, T* grad_mean, T* grad_quat, T* grad_scale);
 

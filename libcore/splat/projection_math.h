@@ -20,7 +20,7 @@ GH_HD inline void SetPixelIntrinsics(const T* k_norm, int width, int height, Cam
   cam->cy = k_norm[5] * height;
   const T tan_fovx = T(0.5) * width / cam->fx;
   const T tan_fovy = T(0.5) * height / cam->fy;
-  const T clamp = T(kSplatFovClampFraction);
+  const T clamp = T(splat::kSplatFovClampFraction);
   cam->lim_x_pos = (width - cam->cx) / cam->fx + clamp * tan_fovx;
   cam->lim_x_neg = cam->cx / cam->fx + clamp * tan_fovx;
   cam->lim_y_pos = (height - cam->cy) / cam->fy + clamp * tan_fovy;
@@ -110,7 +110,7 @@ GH_HD inline bool SplatOnScreen(const Camera& cam, T x, T y, T z, T cov_a, T cov
   out->depth = z;
   // Beyond this many standard deviations alpha = opacity * exp(-sigma) is below 1/255 (the 3.33
   // cap binds only for opacities above 1).
-  const T extent = Min(T(kSplatMaxSigmas), Sqrt(T(2) * Log(opacity / T(kSplatMinAlpha))));
+  const T extent = Min(T(splat::kSplatMaxSigmas), Sqrt(T(2) * Log(opacity / T(splat::kSplatMinAlpha))));
   out->extent_sq = extent * extent;
   const T radius_x = extent * Sqrt(cov_a);
   const T radius_y = extent * Sqrt(cov_c);

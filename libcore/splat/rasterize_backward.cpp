@@ -99,8 +99,8 @@ void BackwardTile(const PassShape& shape, const BackwardInputs<T>& in, int64_t b
   int32_t row_last[kTile];  // the latest last contributor of each tile row
   V px;
   for (int i = 0; i < kTile; ++i) px[i] = T(i) + T(0.5);
-  const V zero = V{}, one = zero + T(1), max_alpha = zero + T(kSplatMaxAlpha);
-  const V min_alpha = zero + T(kSplatMinAlpha);
+  const V zero = V{}, one = zero + T(1), max_alpha = zero + T(splat::kSplatMaxAlpha);
+  const V min_alpha = zero + T(splat::kSplatMinAlpha);
 
   const int64_t job = b * shape.num_tiles + tile;
   const int x0 = (tile % shape.tiles_x) * kTile, y0 = (tile / shape.tiles_x) * kTile;
@@ -192,7 +192,7 @@ torch::Tensor GradOrZeros(const torch::Tensor& grad, torch::IntArrayRef shape,
 // slots are in depth order): only the thread buffers are then read out of order. Buffers of
 // threads that did not run are empty.
 template <typename T>
-void ReduceAndProject(const Inputs& in, const RasterSettings& settings, const PassShape& shape,
+void ReduceAndProject(const Inputs& in, const splat::RasterSettings& settings, const PassShape& shape,
                       const ForwardState& state, const std::vector<std::vector<T>>& thread_grads,
                       Gradients* out) {
   const int64_t count = shape.count, channels = shape.channels;
@@ -260,7 +260,7 @@ void ReduceAndProject(const Inputs& in, const RasterSettings& settings, const Pa
 }
 
 template <typename T>
-Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const ForwardState& state,
+Gradients BackwardImpl(const Inputs& in, const splat::RasterSettings& settings, const ForwardState& state,
                        const torch::Tensor& grad_features_in, const torch::Tensor& grad_alpha_in,
                        const torch::Tensor& grad_depth_in) {
   PhaseTimer timer("bwd");
@@ -330,7 +330,7 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings, const F
 
 }  // namespace
 
-Gradients Backward(const Inputs& in, const RasterSettings& settings, const ForwardState& state,
+Gradients Backward(const Inputs& in, const splat::RasterSettings& settings, const ForwardState& state,
                    const torch::Tensor& grad_features, const torch::Tensor& grad_alpha,
                    const torch::Tensor& grad_depth_sum) {
   if (in.means.scalar_type() == torch::kFloat32) {

@@ -49,8 +49,8 @@ void CompositeTile(const PassShape& shape, const BinnedSplats<T>& in, const T* b
   alignas(64) typename Simd<T>::Int last[kTilePixels];
   V px;
   for (int i = 0; i < kTile; ++i) px[i] = T(i) + T(0.5);
-  const V zero = V{}, one = zero + T(1), max_alpha = zero + T(kSplatMaxAlpha);
-  const V min_alpha = zero + T(kSplatMinAlpha), min_trans = zero + T(kSplatMinTransmittance);
+  const V zero = V{}, one = zero + T(1), max_alpha = zero + T(splat::kSplatMaxAlpha);
+  const V min_alpha = zero + T(splat::kSplatMinAlpha), min_trans = zero + T(splat::kSplatMinTransmittance);
 
   const int64_t job = b * shape.num_tiles + tile;
   const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
@@ -134,7 +134,7 @@ void CompositeTile(const PassShape& shape, const BinnedSplats<T>& in, const T* b
 
 // 1. Projects every Gaussian: splats [B*N], visible [B*N] (ProjectGaussian).
 template <typename T>
-void ProjectAll(const Inputs& in, const RasterSettings& settings, const PassShape& shape,
+void ProjectAll(const Inputs& in, const splat::RasterSettings& settings, const PassShape& shape,
                 const std::vector<PixelCamera<T>>& cameras, Splat<T>* splats, uint8_t* visible) {
   const T* means = in.means.data_ptr<T>();
   const T* quats = in.quats.data_ptr<T>();
@@ -150,7 +150,7 @@ void ProjectAll(const Inputs& in, const RasterSettings& settings, const PassShap
 }
 
 template <typename T>
-ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
+ForwardResult ForwardImpl(const Inputs& in, const splat::RasterSettings& settings) {
   PhaseTimer timer("fwd");
   const PassShape shape = MakePassShape(in, settings);
   const int64_t batch = shape.batch;
@@ -205,7 +205,7 @@ ForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
 
 }  // namespace
 
-ForwardResult Forward(const Inputs& in, const RasterSettings& settings) {
+ForwardResult Forward(const Inputs& in, const splat::RasterSettings& settings) {
   if (in.means.scalar_type() == torch::kFloat32) return ForwardImpl<float>(in, settings);
   if (in.means.scalar_type() == torch::kFloat64) return ForwardImpl<double>(in, settings);
   throw Error("splat::Forward: tensors must be float32 or float64");

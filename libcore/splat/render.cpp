@@ -3,10 +3,11 @@
 #include <sstream>
 
 #include "base/error.h"
+#include "base/torch_device.h"
 #include "splat/kernel.h"
 #include "splat/render_cuda.h"
 
-namespace gh {
+namespace gh::splat {
 
 void RasterSettings::Check() const {
   GH_CHECK_OPTION(width > 0, "width", "must be positive");
@@ -168,14 +169,7 @@ RenderOutput RenderGaussians(const torch::Tensor& means, const torch::Tensor& qu
     throw Error("RenderGaussians: 'means' has shape " + ShapeOf(means) + ", expected [B,N,3]");
   }
   const torch::Device device = means.device();
-  if (device.is_cuda()) {
-#if !defined(GH_WITH_CUDA)
-    throw Error(kNoCudaBuild);
-#endif
-  } else if (!device.is_cpu()) {
-    throw Error("RenderGaussians: 'means' is on " + device.str() +
-                "; the splatting kernels run on the CPU or on CUDA devices");
-  }
+  RequireKernelDevice(device, "RenderGaussians: 'means'");
   const int64_t b = means.size(0), n = means.size(1);
   CheckTensor(means, "means", {b, n, 3}, dtype, device);
   CheckTensor(quats, "quats", {b, n, 4}, dtype, device);
@@ -201,4 +195,4 @@ RenderOutput RenderGaussians(const torch::Tensor& means, const torch::Tensor& qu
   return result;
 }
 
-}  // namespace gh
+}  // namespace gh::splat

@@ -7,7 +7,7 @@
 
 #include "splat/thresholds.h"
 
-namespace gh {
+namespace gh::splat {
 
 struct RasterSettings {
   int width = 128;           // pixels, image width
@@ -41,4 +41,4 @@ RenderOutput RenderGaussians(const torch::Tensor& means, const torch::Tensor& qu
                              const torch::Tensor& k_norm, const torch::Tensor& background,
                              const RasterSettings& settings);
 
-}  // namespace gh
+}  // namespace gh::splat

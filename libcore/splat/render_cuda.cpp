@@ -17,7 +17,7 @@ namespace {
 
 namespace kc = gh::splat::cuda;
 
-kc::SplatShape ShapeOf(const Inputs& in, const RasterSettings& settings) {
+kc::SplatShape ShapeOf(const Inputs& in, const splat::RasterSettings& settings) {
   kc::SplatShape shape;
   shape.batch = in.means.size(0);
   shape.count = in.means.size(1);
@@ -43,7 +43,7 @@ int KeyBits(int64_t num_tiles) {
 }
 
 template <typename T>
-CudaForwardResult ForwardImpl(const Inputs& in, const RasterSettings& settings) {
+CudaForwardResult ForwardImpl(const Inputs& in, const splat::RasterSettings& settings) {
   const c10::DeviceGuard guard(in.means.device());
   void* stream = CurrentCudaStream();
   const kc::SplatShape shape = ShapeOf(in, settings);
@@ -126,7 +126,7 @@ torch::Tensor GradOrZeros(const torch::Tensor& g, std::vector<int64_t> shape,
 }
 
 template <typename T>
-Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings,
+Gradients BackwardImpl(const Inputs& in, const splat::RasterSettings& settings,
                        const std::vector<torch::Tensor>& state, const torch::Tensor& grad_features,
                        const torch::Tensor& grad_alpha, const torch::Tensor& grad_depth_sum) {
   const c10::DeviceGuard guard(in.means.device());
@@ -163,13 +163,13 @@ Gradients BackwardImpl(const Inputs& in, const RasterSettings& settings,
 
 }  // namespace
 
-CudaForwardResult ForwardCuda(const Inputs& in, const RasterSettings& settings) {
+CudaForwardResult ForwardCuda(const Inputs& in, const splat::RasterSettings& settings) {
   if (in.means.scalar_type() == torch::kFloat32) return ForwardImpl<float>(in, settings);
   if (in.means.scalar_type() == torch::kFloat64) return ForwardImpl<double>(in, settings);
   throw Error("splat::ForwardCuda: tensors must be float32 or float64");
 }
 
-Gradients BackwardCuda(const Inputs& in, const RasterSettings& settings,
+Gradients BackwardCuda(const Inputs& in, const splat::RasterSettings& settings,
                        const std::vector<torch::Tensor>& state, const torch::Tensor& grad_features,
                        const torch::Tensor& grad_alpha, const torch::Tensor& grad_depth_sum) {
   if (in.means.scalar_type() == torch::kFloat32) {

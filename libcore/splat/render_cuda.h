@@ -15,10 +15,10 @@ struct CudaForwardResult {
   std::vector<torch::Tensor> state;          // what BackwardCuda needs, opaque to the caller
 };
 
-CudaForwardResult ForwardCuda(const Inputs& in, const RasterSettings& settings);
+CudaForwardResult ForwardCuda(const Inputs& in, const splat::RasterSettings& settings);
 
 // grad_* may be undefined (treated as zero).
-Gradients BackwardCuda(const Inputs& in, const RasterSettings& settings,
+Gradients BackwardCuda(const Inputs& in, const splat::RasterSettings& settings,
                        const std::vector<torch::Tensor>& state, const torch::Tensor& grad_features,
                        const torch::Tensor& grad_alpha, const torch::Tensor& grad_depth_sum);
 

@@ -17,7 +17,7 @@
 
 namespace gh::splat {
 
-constexpr int kTile = kSplatTileSize;  // pixels per tile side
+constexpr int kTile = splat::kSplatTileSize;  // pixels per tile side
 constexpr int kTilePixels = kTile * kTile;
 static_assert(kTile == 8, "the pixel loops hold one tile row per vector");
 constexpr int kPrefetch = 16;  // Gaussians ahead in a tile list to prefetch in the pixel loops

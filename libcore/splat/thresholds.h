@@ -2,7 +2,7 @@
 // gsplat's compositing thresholds, shared by the CPU kernel, the CUDA kernels (splat/cuda) and
 // their tests. Torch-free, so that nvcc compiles it.
 
-namespace gh {
+namespace gh::splat {
 
 constexpr double kSplatMinAlpha = 1.0 / 255.0;   // a Gaussian with alpha below this is skipped
 constexpr double kSplatMaxAlpha = 0.99;          // alpha is clamped to this (gradient zero there)
@@ -11,4 +11,4 @@ constexpr double kSplatFovClampFraction = 0.3;   // Jacobian clamp: field of vie
 constexpr double kSplatMaxSigmas = 3.33;         // screen extent bound, in standard deviations
 constexpr int kSplatTileSize = 8;                // pixels per tile side (CPU kernel)
 
-}  // namespace gh
+}  // namespace gh::splat

@@ -20,7 +20,7 @@ void BuildPcaOptions::Check() const {
   GH_CHECK_OPTION(preview_components >= 0, "preview_components", "must be >= 0");
 }
 
-HairPca BuildPca::Run(const BuildPcaOptions& options) {
+geom::HairPca BuildPca::Run(const BuildPcaOptions& options) {
   options.Check();
   LogHeading("build-pca");
   Timer timer;
@@ -61,7 +61,7 @@ HairPca BuildPca::Run(const BuildPcaOptions& options) {
     }
   }
   const int n = static_cast<int>(fits.size());
-  const HairPca pca = ComputeHairPca(tmpl, fits, subjects, options.components);
+  const geom::HairPca pca = geom::ComputeHairPca(tmpl, fits, subjects, options.components);
   if (pca.num_valid_components < options.components) {
     LogWarn(
         "%d fits give at most %d components with data; components %d..%d are padding "
@@ -73,12 +73,12 @@ HairPca BuildPca::Run(const BuildPcaOptions& options) {
   LogInfo(
       "%d fits, %d vertices: sigma %.5f world units, %d components explain %.2f%% of the variance",
       n, pca.NumVertices(), pca.sigma, pca.num_valid_components, 100.0 * cumulative);
-  WriteHairPca(options.out, pca);
+  geom::WriteHairPca(options.out, pca);
 
   const fs::path out(options.out);
-  WriteImage((out / "explained_variance.png").string(), PcaExplainedVariancePlot(pca));
+  WriteImage((out / "explained_variance.png").string(), geom::PcaExplainedVariancePlot(pca));
   WriteImage((out / "modes.png").string(),
-             PcaModesPicture(pca, options.preview_components, options.preview_size));
+             geom::PcaModesPicture(pca, options.preview_components, options.preview_size));
   io::WriteRunRecord(out, "build-pca", Json(options));
   LogInfo("wrote %s (pca.json, explained_variance.png, modes.png) in %s", options.out.c_str(),
           FormatDuration(timer.Seconds()).c_str());

@@ -22,7 +22,7 @@ GH_OPTIONS_STRUCT(BuildPcaOptions, GH_BUILD_PCA_OPTIONS);
 
 struct BuildPca {
   GH_STAGE(BuildPcaOptions, "build-pca", "Build the hair PCA from a folder of fitted meshes.");
-  static HairPca Run(const Options& options);
+  static geom::HairPca Run(const Options& options);
 };
 
 }  // namespace gh::stages

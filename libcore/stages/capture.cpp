@@ -40,7 +40,7 @@ void Capture::Run(const CaptureOptions& o) {
   fs::create_directories(o.out);
   io::Capture capture;
   capture.width = capture.height = o.res;
-  capture.cameras = CaptureDome(o.cameras, o.distance);
+  capture.cameras = teacher::CaptureDome(o.cameras, o.distance);
   for (size_t c = 0; c < capture.cameras.size(); ++c) {
     char name[32];
     std::snprintf(name, sizeof(name), "cam%03zu", c);
@@ -64,12 +64,12 @@ void Capture::Run(const CaptureOptions& o) {
     std::snprintf(folder, sizeof(folder), "subject_%03d", i);
     folders.push_back(folder);
   }
-  TeacherRenderSettings settings;
+  teacher::TeacherRenderSettings settings;
   settings.antialias = o.antialias;
   settings.shade = false;
   for (int i = first; i < first + num; ++i) {
     const uint32_t seed = o.seed + static_cast<uint32_t>(i);
-    const ProceduralTeacher teacher(LatentFromSeed(seed));
+    const teacher::ProceduralTeacher teacher(LatentFromSeed(seed));
     const std::string dir = (fs::path(o.out) / folders[i]).string();
     const bool previewed = o.preview && i < preview_rows;
     if (!previewed && io::CaptureComplete(dir, seed, o.res, capture.cameras.size())) {
@@ -93,7 +93,7 @@ void Capture::Run(const CaptureOptions& o) {
         const size_t c = static_cast<size_t>(k) * capture.cameras.size() / picks;
         preview_cells.push_back(teacher.Render(capture.cameras[c], preview_res, preview_res).rgb);
       }
-      const TeacherRender seg =
+      const teacher::TeacherRender seg =
           teacher.Render(capture.cameras[0], preview_res, preview_res, settings);
       preview_cells.push_back(ColorizeSegmentation(seg.seg));
     }

@@ -41,7 +41,7 @@ void FitHairOptions::Check() const {
   GH_CHECK_OPTION(log_every >= 1, "log_every", "must be >= 1");
 }
 
-FitHairResult FitHair::Run(const FitHairOptions& options) {
+geom::FitHairResult FitHair::Run(const FitHairOptions& options) {
   options.Check();
   ParseTorchDevice(options.device);  // a device this build cannot use is refused before the work
   LogHeading("fit-hair");
@@ -65,11 +65,11 @@ FitHairResult FitHair::Run(const FitHairOptions& options) {
   LogInfo("capture %s: %zu cameras %dx%d%s; template %d vertices, %d faces", capture.dir.c_str(),
           capture.cameras.size(), capture.width, capture.height,
           capture.has_head ? ", head occluder" : "", tmpl.NumVertices(), tmpl.NumFaces());
-  HairFitSettings settings;
+  geom::HairFitSettings settings;
   OptionsFromJson(Json(options), settings);
-  FitHairResult result;
+  geom::FitHairResult result;
   try {
-    result = FitHairToCapture(capture, tmpl, settings, options.device);
+    result = geom::FitHairToCapture(capture, tmpl, settings, options.device);
   } catch (const InputError&) {
     throw;
   } catch (const Error& e) {
@@ -101,7 +101,7 @@ FitHairResult FitHair::Run(const FitHairOptions& options) {
   WriteJsonAtomic(dir / (stem + ".fit.json"), report);
   if (options.overlay_views > 0) {
     WriteImage((dir / (stem + ".overlay.png")).string(),
-               HairFitOverlay(capture, tmpl, result.fitted, options.overlay_views));
+               geom::HairFitOverlay(capture, tmpl, result.fitted, options.overlay_views));
   }
   io::WriteRunRecord(dir, "fit-hair." + stem, Json(options));
   LogInfo("hair IoU %.4f -> %.4f over %zu views, %d flipped faces; wrote %s",

@@ -23,7 +23,7 @@ GH_OPTIONS_STRUCT(FitHairOptions, GH_FIT_HAIR_OPTIONS);
 struct FitHair {
   GH_STAGE(FitHairOptions, "fit-hair",
            "Fit the hair template to a subject's multi-view hair segmentation.");
-  static FitHairResult Run(const Options& options);
+  static geom::FitHairResult Run(const Options& options);
 };
 
 }  // namespace gh::stages

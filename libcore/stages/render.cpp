@@ -38,7 +38,7 @@ void WriteExports(const fs::path& dir, HeadRenderer& renderer, const model::Gene
                   int index, bool ply, bool mesh) {
   if (ply) {
     for (const char* part : {"all", "hair", "face"}) {
-      WriteGaussianPly((dir / (std::string("gaussians_") + part + ".ply")).string(),
+      splat::WriteGaussianPly((dir / (std::string("gaussians_") + part + ".ply")).string(),
                        renderer.ExportGaussians(out, index, part));
     }
   }
@@ -90,7 +90,7 @@ void RenderOptions::Check() const {
   GH_CHECK_OPTION(cfg >= -1.0 && cfg <= 3.0, "cfg", "must lie in [-1, 3]");
   ParseSeedList(seeds, "seeds");
   ParseNumberList(yaws, "yaws");
-  MetricsOptionsOf(*this).Check();
+  eval::MetricsOptionsOf(*this).Check();
 }
 
 void Render::Run(const RenderOptions& o) {
@@ -142,7 +142,7 @@ void Render::Run(const RenderOptions& o) {
   if (o.viewer) {
     io::WriteViewer(out_dir, "render", renderer.snapshot(), OrbitCamera(0, o.pitch), viewer_heads);
   }
-  if (!o.metrics.empty()) RunMetrics(MetricsOptionsOf(o), renderer);
+  if (!o.metrics.empty()) eval::RunMetrics(eval::MetricsOptionsOf(o), renderer);
   LogInfo("wrote %zu heads to %s (contact_sheet.png) in %s", seeds.size(), o.out.c_str(),
           FormatDuration(timer.Seconds()).c_str());
 }

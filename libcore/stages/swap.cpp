@@ -35,7 +35,7 @@ class SwapGrid {
     if (o_.viewer || (o_.ply && swap_row)) {
       const std::string stem = prefix + "_gaussians_";
       for (const char* part : {"all", "hair", "face"}) {
-        WriteGaussianPly((dir_ / (stem + part + ".ply")).string(),
+        splat::WriteGaussianPly((dir_ / (stem + part + ".ply")).string(),
                          renderer_.ExportGaussians(out, 0, part));
       }
       viewer_heads_->push_back({title, row_face, row_hair, omega, dir_ / (stem + "all.ply"),

@@ -38,7 +38,7 @@ Json TeacherJson(const TeacherOptions& o) {
 }
 
 void LogCorrelation() {
-  const HairFaceCorrelation c = MeasureHairFaceCorrelation(0, 10000);
+  const teacher::HairFaceCorrelation c = teacher::MeasureHairFaceCorrelation(0, 10000);
   LogInfo(
       "hair-face correlation over %d seeds: length vs jaw width r = %.3f, vs brow ridge r = %.3f, "
       "vs masculinity factor r = %.3f",
@@ -91,7 +91,7 @@ void Teacher::Run(const TeacherOptions& o) {
   sampler.pitch_std_deg = o.pitch_std_deg;
   sampler.pitch_max_deg = o.pitch_max_deg;
   sampler.pitch_uniform = o.pitch_uniform;
-  TeacherRenderSettings settings;
+  teacher::TeacherRenderSettings settings;
   settings.antialias = o.antialias;
 
   std::vector<io::DatasetEntry> entries;
@@ -106,14 +106,14 @@ void Teacher::Run(const TeacherOptions& o) {
     const uint32_t seed = o.seed + static_cast<uint32_t>(subject);
     const std::vector<double> z = LatentFromSeed(seed);
     for (double v : z) latents.push_back(static_cast<float>(v));
-    const ProceduralTeacher teacher(z);
+    const teacher::ProceduralTeacher teacher(z);
     subjects.push_back({{"seed", seed}, {"style", teacher.style()}});
-    std::mt19937_64 rng = SubjectPoseRng(seed);
+    std::mt19937_64 rng = teacher::SubjectPoseRng(seed);
     for (int v = 0; v < o.views; ++v) {
       const Pose pose = SamplePose(sampler, rng);
       const Camera cam = OrbitCamera(pose.yaw_deg, pose.pitch_deg, sampler.radius,
                                      Eigen::Vector3d::Zero(), sampler.focal_norm);
-      const TeacherRender r = teacher.Render(cam, o.res, o.res, settings);
+      const teacher::TeacherRender r = teacher.Render(cam, o.res, o.res, settings);
       io::DatasetEntry e;
       e.image = io::DatasetImageName(static_cast<long>(subject) * o.views + v);
       e.label = ToLabel(cam);
@@ -131,7 +131,7 @@ void Teacher::Run(const TeacherOptions& o) {
     if (o.preview && s < o.preview_subjects) {
       std::vector<Image> segs;
       for (double yaw : preview_yaws) {
-        const TeacherRender r =
+        const teacher::TeacherRender r =
             teacher.Render(OrbitCamera(yaw, 0.0), preview_res, preview_res, settings);
         preview_cells.push_back(r.rgb);
         segs.push_back(ColorizeSegmentation(r.seg));

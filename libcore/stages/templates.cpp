@@ -35,10 +35,10 @@ void Templates::Run(const TemplatesOptions& options) {
 
   Progress progress("templates", 2);
   LogInfo("building the face template (implicit head, isotropic remeshing, ARAP UVs)");
-  TriMesh face = MakeFaceTemplate();
+  TriMesh face = templates::MakeFaceTemplate();
   progress.Step();
   LogInfo("building the hair template");
-  TriMesh hair = MakeHairTemplate();
+  TriMesh hair = templates::MakeHairTemplate();
   progress.Step();
   progress.Finish();
 
@@ -54,7 +54,7 @@ void Templates::Run(const TemplatesOptions& options) {
   for (const auto& [name, mesh] : {std::pair<std::string, const TriMesh*>{"face", &face},
                                    std::pair<std::string, const TriMesh*>{"hair", &hair}}) {
     const std::string file = name + ".obj";
-    const Json entry = DescribeTemplate(name, file, *mesh, options.texture_res);
+    const Json entry = templates::DescribeTemplate(name, file, *mesh, options.texture_res);
     WriteMesh((out / file).string(), *mesh);
     manifest[name] = entry;
     const Json& area = entry["area_distortion"];
@@ -68,7 +68,7 @@ void Templates::Run(const TemplatesOptions& options) {
   WriteJsonAtomic(out / "manifest.json", manifest);
   if (options.preview) {
     WriteImage((out / "preview.png").string(),
-               RenderTemplatePreview(face, hair, options.preview_res));
+               templates::RenderTemplatePreview(face, hair, options.preview_res));
   }
   io::WriteRunRecord(out, "make-dataset-templates", Json(options));
   LogInfo("wrote %s in %s", out.string().c_str(), FormatDuration(timer.Seconds()).c_str());

@@ -16,16 +16,16 @@ using model::TrainOptions;
 // The fidelity of the EMA generator on the options' held-out subjects at each snapshot. The
 // teacher's renders are made at the first snapshot and kept.
 model::SnapshotEvaluation HeldOutFidelity(const TrainOptions& o) {
-  auto evaluation = std::make_shared<std::unique_ptr<FidelityEvaluation>>();
+  auto evaluation = std::make_shared<std::unique_ptr<eval::FidelityEvaluation>>();
   return [o, evaluation](Generator& g_ema, const torch::Device& device) {
     if (!*evaluation) {
       Timer timer;
-      FidelitySet set;
+      eval::FidelitySet set;
       set.seeds = ParseSeedList(o.eval_seeds, "eval_seeds");
       set.cameras = o.eval_cameras;
       set.resolution = o.image_res;
       set.baseline_subjects = o.baseline_subjects;
-      *evaluation = std::make_unique<FidelityEvaluation>(set);
+      *evaluation = std::make_unique<eval::FidelityEvaluation>(set);
       LogInfo("fidelity set: %zu held-out subjects x %d cameras (%s)", set.seeds.size(),
               set.cameras, FormatDuration(timer.Seconds()).c_str());
     }

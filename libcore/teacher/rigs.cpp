@@ -2,7 +2,7 @@
 
 #include <algorithm>
 
-namespace gh {
+namespace gh::teacher {
 
 std::vector<Camera> CaptureDome(int count, double distance) {
   // Rings at three heights around the head (above, level, below) and a few cameras on top.
@@ -22,4 +22,4 @@ std::vector<Camera> CaptureDome(int count, double distance) {
   return cams;
 }
 
-}  // namespace gh
+}  // namespace gh::teacher

@@ -7,7 +7,7 @@
 
 #include "base/camera.h"
 
-namespace gh {
+namespace gh::teacher {
 
 // `count` cameras looking at the origin from `distance`, in rings above, level with and below the
 // head and a few on top (EG3D orbit cameras, full-head focal length).
@@ -19,4 +19,4 @@ inline std::mt19937_64 SubjectPoseRng(uint32_t seed) {
   return std::mt19937_64(0x9E3779B97F4A7C15ull ^ seed);
 }
 
-}  // namespace gh
+}  // namespace gh::teacher

@@ -5,11 +5,11 @@
 #include "base/anatomy.h"
 #include "teacher/teacher.h"
 
-namespace gh::teacher_internal {
+namespace gh::teacher::internal {
 namespace a = gh::anatomy;
 
 namespace {
-uint32_t HashStyle(const TeacherStyle& s) {
+uint32_t HashStyle(const teacher::TeacherStyle& s) {
   const double values[] = {s.masculinity, s.jaw_half_width, s.hair_length, s.curliness,
                            s.skin_rgb[0], s.hair_rgb[1],    s.part_x,      s.nose_length};
   uint32_t h = 2166136261u;
@@ -25,7 +25,7 @@ uint32_t HashStyle(const TeacherStyle& s) {
 V3 Mirror(const V3& p) { return V3(std::fabs(p.x()), p.y(), p.z()); }  // bilateral symmetry
 }  // namespace
 
-HeadModel::HeadModel(const TeacherStyle& s) : style_(s), noise_seed_(HashStyle(s)) {
+HeadModel::HeadModel(const teacher::TeacherStyle& s) : style_(s), noise_seed_(HashStyle(s)) {
   const float sx = s.skull_scale_x, sy = s.skull_scale_y, sz = s.skull_scale_z;
   skull_c = V3(0.0f, a::kSkullCentreY, a::kSkullCentreZ);
   skull_r = V3(a::kSkullHalfWidth * sx, a::kSkullHalfHeight * sy, a::kSkullHalfDepth * sz);
@@ -276,4 +276,4 @@ V3 HeadModel::HairFlow(const V3& p, const V3& n) const {
   return t;
 }
 
-}  // namespace gh::teacher_internal
+}  // namespace gh::teacher::internal

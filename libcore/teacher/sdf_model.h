@@ -8,7 +8,7 @@
 
 #include "teacher/style.h"
 
-namespace gh::teacher_internal {
+namespace gh::teacher::internal {
 
 using V3 = Eigen::Vector3f;
 
@@ -58,6 +58,18 @@ inline uint32_t HashLattice(int x, int y, int z, uint32_t seed) {
   h ^= h >> 16;
   return h;
 }
+// Trilinear interpolation of the cell corners corner(dx, dy, dz), d in {0, 1}, at (tx, ty, tz).
+template <typename Corner>
+inline float Trilinear(const Corner& corner, float tx, float ty, float tz) {
+  const float x00 = corner(0, 0, 0) + (corner(1, 0, 0) - corner(0, 0, 0)) * tx;
+  const float x10 = corner(0, 1, 0) + (corner(1, 1, 0) - corner(0, 1, 0)) * tx;
+  const float x01 = corner(0, 0, 1) + (corner(1, 0, 1) - corner(0, 0, 1)) * tx;
+  const float x11 = corner(0, 1, 1) + (corner(1, 1, 1) - corner(0, 1, 1)) * tx;
+  const float y0 = x00 + (x10 - x00) * ty;
+  const float y1 = x01 + (x11 - x01) * ty;
+  return y0 + (y1 - y0) * tz;
+}
+
 // Value noise in [0, 1], C1 (smoothstep interpolation).
 inline float ValueNoise(const V3& p, uint32_t seed) {
   const float fx = std::floor(p.x()), fy = std::floor(p.y()), fz = std::floor(p.z());
@@ -70,19 +82,13 @@ inline float ValueNoise(const V3& p, uint32_t seed) {
     return static_cast<float>(HashLattice(ix + dx, iy + dy, iz + dz, seed) >> 8) *
            (1.0f / 16777216.0f);
   };
-  const float x00 = v(0, 0, 0) + (v(1, 0, 0) - v(0, 0, 0)) * tx;
-  const float x10 = v(0, 1, 0) + (v(1, 1, 0) - v(0, 1, 0)) * tx;
-  const float x01 = v(0, 0, 1) + (v(1, 0, 1) - v(0, 0, 1)) * tx;
-  const float x11 = v(0, 1, 1) + (v(1, 1, 1) - v(0, 1, 1)) * tx;
-  const float y0 = x00 + (x10 - x00) * ty;
-  const float y1 = x01 + (x11 - x01) * ty;
-  return y0 + (y1 - y0) * tz;
+  return Trilinear(v, tx, ty, tz);
 }
 
 // One subject's implicit head, with every style parameter turned into primitive placements.
 class HeadModel {
  public:
-  explicit HeadModel(const TeacherStyle& style);
+  explicit HeadModel(const teacher::TeacherStyle& style);
 
   // Head without hair; `material` (optional) receives kMatSkin, kMatEye or kMatLips.
   float Head(const V3& p, int* material = nullptr) const;
@@ -101,7 +107,7 @@ class HeadModel {
   // Hairline height at azimuth |theta| (radians from the front, around the skull axis).
   float Hairline(float abs_theta, float x) const;
 
-  const TeacherStyle& style() const { return style_; }
+  const teacher::TeacherStyle& style() const { return style_; }
   uint32_t noise_seed() const { return noise_seed_; }
 
   // Primitive placements (world units), public for the shader.
@@ -112,7 +118,7 @@ class HeadModel {
 
  private:
   float FaceFeatures(const V3& p, float body, int* material) const;
-  TeacherStyle style_;
+  teacher::TeacherStyle style_;
   uint32_t noise_seed_ = 0;
   // Face parts.
   V3 jaw_c, jaw_r, chin_c, chin_r, cheek_c, cheek_r, brow_c, brow_r;
@@ -147,6 +153,6 @@ struct DistanceGrid {
 template <typename F>
 DistanceGrid BakeGrid(const F& f, int n, int coarse, float lo, float size);
 
-}  // namespace gh::teacher_internal
+}  // namespace gh::teacher::internal
 
 #include "teacher/sdf_model_inl.h"

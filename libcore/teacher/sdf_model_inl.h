@@ -1,7 +1,7 @@
 #pragma once
 #include <algorithm>
 
-namespace gh::teacher_internal {
+namespace gh::teacher::internal {
 
 template <typename F>
 DistanceGrid BakeGrid(const F& f, int n, int coarse, float lo, float size) {
@@ -79,13 +79,7 @@ DistanceGrid BakeGrid(const F& f, int n, int coarse, float lo, float size) {
           auto c = [&](int di, int dj, int dk) {
             return grid.values[index((i0 + di) * s, (j0 + dj) * s, (k0 + dk) * s)];
           };
-          const float x00 = c(0, 0, 0) + (c(1, 0, 0) - c(0, 0, 0)) * tx;
-          const float x10 = c(0, 1, 0) + (c(1, 1, 0) - c(0, 1, 0)) * tx;
-          const float x01 = c(0, 0, 1) + (c(1, 0, 1) - c(0, 0, 1)) * tx;
-          const float x11 = c(0, 1, 1) + (c(1, 1, 1) - c(0, 1, 1)) * tx;
-          const float y0 = x00 + (x10 - x00) * ty;
-          const float y1 = x01 + (x11 - x01) * ty;
-          grid.values[index(i, j, k)] = y0 + (y1 - y0) * tz;
+          grid.values[index(i, j, k)] = Trilinear(c, tx, ty, tz);
         }
       }
     }
@@ -112,4 +106,4 @@ inline float DistanceGrid::Sample(const V3& p) const {
   return y0 + (y1 - y0) * tz;
 }
 
-}  // namespace gh::teacher_internal
+}  // namespace gh::teacher::internal

@@ -6,7 +6,7 @@
 #include "base/error.h"
 #include "base/rng.h"
 
-namespace gh {
+namespace gh::teacher {
 namespace {
 
 double Phi(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }  // N(0,1) -> U(0,1)
@@ -126,4 +126,4 @@ HairFaceCorrelation MeasureHairFaceCorrelation(uint32_t first_seed, int count) {
   return c;
 }
 
-}  // namespace gh
+}  // namespace gh::teacher

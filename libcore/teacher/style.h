@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <vector>
 
-namespace gh {
+namespace gh::teacher {
 
 struct TeacherStyle {
   // Latent factors.
@@ -67,4 +67,4 @@ HairFaceCorrelation MeasureHairFaceCorrelation(uint32_t first_seed, int count);
 
 double PearsonCorrelation(const std::vector<double>& a, const std::vector<double>& b);
 
-}  // namespace gh
+}  // namespace gh::teacher

@@ -7,14 +7,14 @@
 #include "base/error.h"
 #include "teacher/sdf_model.h"
 
-namespace gh {
+namespace gh::teacher {
 
-using teacher_internal::Clampf;
-using teacher_internal::DistanceGrid;
-using teacher_internal::HeadModel;
-using teacher_internal::Smoothstep;
-using teacher_internal::V3;
-using teacher_internal::ValueNoise;
+using internal::Clampf;
+using internal::DistanceGrid;
+using internal::HeadModel;
+using internal::Smoothstep;
+using internal::V3;
+using internal::ValueNoise;
 
 namespace {
 constexpr int kGridCells = 128;  // baked grid over [-0.5, 0.5]^3 (7.8 mm world cells / 2.9 mm)
@@ -45,7 +45,7 @@ struct RaySample {
 struct ProceduralTeacher::Impl {
   explicit Impl(const TeacherStyle& s)
       : model(s),
-        grid(teacher_internal::BakeGrid([this](const V3& p) { return model.Total(p); }, kGridCells,
+        grid(internal::BakeGrid([this](const V3& p) { return model.Total(p); }, kGridCells,
                                         kGridCoarse, kBoxLo, kBoxSize)) {}
 
   HeadModel model;
@@ -348,7 +348,7 @@ TriMesh ProceduralTeacher::HeadMesh(int resolution) const {
   if (resolution < 16) throw Error("ProceduralTeacher::HeadMesh: resolution below 16");
   const int n = (resolution + kGridCoarse - 1) / kGridCoarse * kGridCoarse;
   const HeadModel& model = impl_->model;
-  const DistanceGrid grid = teacher_internal::BakeGrid(
+  const DistanceGrid grid = internal::BakeGrid(
       [&model](const V3& p) { return model.Head(p); }, n, kGridCoarse, kBoxLo, kBoxSize);
   return MarchingTetrahedra(grid.values, n, Eigen::Vector3d::Constant(kBoxLo), grid.h);
 }
@@ -431,4 +431,4 @@ TriMesh MarchingTetrahedra(const std::vector<float>& values, int n, const Eigen:
   return mesh;
 }
 
-}  // namespace gh
+}  // namespace gh::teacher

@@ -17,7 +17,7 @@
 #include "base/mesh.h"
 #include "teacher/style.h"
 
-namespace gh {
+namespace gh::teacher {
 
 struct TeacherRender {
   Image rgb;        // 3 channels in [0, 1], white background
@@ -69,4 +69,4 @@ class ProceduralTeacher {
 TriMesh MarchingTetrahedra(const std::vector<float>& values, int n, const Eigen::Vector3d& origin,
                            double spacing);
 
-}  // namespace gh
+}  // namespace gh::teacher

@@ -7,7 +7,7 @@
 #include "base/camera.h"
 #include "base/raster.h"
 
-namespace gh {
+namespace gh::templates {
 namespace {
 
 constexpr int kCheckerCells = 16;  // checker squares per UV side
@@ -90,4 +90,4 @@ Image RenderTemplatePreview(const TriMesh& face, const TriMesh& hair, int view_r
   return MakeGrid(cells, 3, 4, 1.0f);
 }
 
-}  // namespace gh
+}  // namespace gh::templates

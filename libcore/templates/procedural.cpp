@@ -13,7 +13,7 @@
 #include "templates/implicit_head.h"
 #include "templates/uv_layout.h"
 
-namespace gh {
+namespace gh::templates {
 namespace {
 
 using Eigen::Vector3d;
@@ -270,4 +270,4 @@ TriMesh MakeHairTemplate() {
   return mesh;
 }
 
-}  // namespace gh
+}  // namespace gh::templates

@@ -7,7 +7,7 @@
 
 #include "base/mesh.h"
 
-namespace gh {
+namespace gh::templates {
 
 // The head with neck, ears, nose, eye sockets, lips and chin; closed at the crown, open at the
 // neck cut y = anatomy::kNeckBottomY (one border loop: a disc). The UV layout is one ARAP chart cut
@@ -20,13 +20,11 @@ TriMesh MakeFaceTemplate();
 TriMesh MakeHairTemplate();
 constexpr double kHairCurtainBottomY = -0.35;  // world units, lowest point of the curtain
 
-namespace templates {
 // Target edge lengths (world units) of the isotropic remeshing.
 constexpr double kFaceEdgeLength = 0.0118;
 constexpr double kHairEdgeLength = 0.0115;
 // Radial inflation of the face front (1 + gain at the nose, fading over ~45 degrees) applied to
 // the copy of the mesh that ARAP flattens: the face front gets more texels.
 constexpr double kFaceUvGain = 1.3;
-}  // namespace templates
 
-}  // namespace gh
+}  // namespace gh::templates

@@ -6,7 +6,7 @@
 #include "templates/texel_map.h"
 #include "templates/uv_layout.h"
 
-namespace gh {
+namespace gh::templates {
 namespace {
 
 // Throws gh::Error unless the template meets the conventions (one manifold component, a disc, no
@@ -77,4 +77,4 @@ Json DescribeTemplate(const std::string& name, const std::string& file, const Tr
   return j;
 }
 
-}  // namespace gh
+}  // namespace gh::templates

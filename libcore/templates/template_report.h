@@ -5,7 +5,7 @@
 #include "base/fileio.h"
 #include "base/mesh.h"
 
-namespace gh {
+namespace gh::templates {
 
 // Checks `mesh` against the template conventions (one manifold component, a disc, no degenerate
 // faces, UVs inside [0,1]^2 without flips or overlaps; gh::Error naming `name` otherwise) and
@@ -14,4 +14,4 @@ namespace gh {
 Json DescribeTemplate(const std::string& name, const std::string& file, const TriMesh& mesh,
                       int texture_res);
 
-}  // namespace gh
+}  // namespace gh::templates

@@ -7,7 +7,7 @@
 #include "base/error.h"
 #include "templates/triangle_scan.h"
 
-namespace gh {
+namespace gh::templates {
 namespace {
 
 constexpr int kSubsamples = 4;  // per texel side, for the coverage
@@ -102,4 +102,4 @@ Eigen::MatrixX3d TexelPoints(const TriMesh& mesh, const TexelMap& map) {
   return points;
 }
 
-}  // namespace gh
+}  // namespace gh::templates

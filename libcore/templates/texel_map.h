@@ -8,7 +8,7 @@
 
 #include "base/mesh.h"
 
-namespace gh {
+namespace gh::templates {
 
 // Texel (r, c) sits at uv ((c + 0.5) / T, (r + 0.5) / T): row 0 is v near 0.
 struct TexelMap {
@@ -30,4 +30,4 @@ TexelMap BuildTexelMap(const TriMesh& mesh, int resolution);
 // when the map refers to faces the mesh does not have.
 Eigen::MatrixX3d TexelPoints(const TriMesh& mesh, const TexelMap& map);
 
-}  // namespace gh
+}  // namespace gh::templates

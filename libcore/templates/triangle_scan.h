@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
-namespace gh {
+namespace gh::templates {
 
 // Which samples on or near a triangle's edges count as inside.
 enum class TriangleEdges {
@@ -53,4 +53,4 @@ void ScanTriangle(const Eigen::Vector2d t[3], int n, TriangleEdges edges, double
   }
 }
 
-}  // namespace gh
+}  // namespace gh::templates

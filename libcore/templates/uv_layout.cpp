@@ -7,7 +7,7 @@
 #include "base/error.h"
 #include "templates/triangle_scan.h"
 
-namespace gh {
+namespace gh::templates {
 namespace {
 
 double SignedArea2d(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
@@ -150,4 +150,4 @@ long CountUvOverlaps(const TriMesh& mesh, int resolution) {
   return overlaps;
 }
 
-}  // namespace gh
+}  // namespace gh::templates

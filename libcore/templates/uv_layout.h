@@ -6,7 +6,7 @@
 
 #include "base/mesh.h"
 
-namespace gh {
+namespace gh::templates {
 
 // Mirrors the UVs if needed so that UV triangles run counter-clockwise like the mesh seen from
 // outside, rotates them so that the UV direction from vertex `up_from` to vertex `up_to` points
@@ -36,4 +36,4 @@ double RegionDensityRatio(const TriMesh& mesh, const std::vector<bool>& in_regio
 // strictly inside more than one UV triangle (0 for a non-overlapping layout).
 long CountUvOverlaps(const TriMesh& mesh, int resolution);
 
-}  // namespace gh
+}  // namespace gh::templates

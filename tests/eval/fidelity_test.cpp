@@ -12,8 +12,8 @@ constexpr int kSize = 16;  // pixels per side (SSIM's 11-tap window needs more t
 
 // A view: face (label 1, grey) in the left half of rows 4..11, hair (label 2, brown) in the right
 // half of those rows, white background elsewhere.
-TeacherRender MakeTeacher() {
-  TeacherRender t{Image(kSize, kSize, 3, 1.0f), LabelImage(kSize, kSize), LabelImage(kSize, kSize)};
+teacher::TeacherRender MakeTeacher() {
+  teacher::TeacherRender t{Image(kSize, kSize, 3, 1.0f), LabelImage(kSize, kSize), LabelImage(kSize, kSize)};
   for (int y = 4; y < 12; ++y) {
     for (int x = 0; x < kSize; ++x) {
       const bool hair = x >= kSize / 2;
@@ -26,7 +26,7 @@ TeacherRender MakeTeacher() {
   return t;
 }
 
-HeadView AsStudent(const TeacherRender& t) {
+HeadView AsStudent(const teacher::TeacherRender& t) {
   HeadView v;
   v.rgb = t.rgb;
   v.seg = t.seg;
@@ -34,8 +34,8 @@ HeadView AsStudent(const TeacherRender& t) {
 }
 
 TEST(FidelityAccumulator, AStudentDrawingTheTeacherScoresPerfectly) {
-  const TeacherRender t = MakeTeacher();
-  FidelityAccumulator acc;
+  const teacher::TeacherRender t = MakeTeacher();
+  eval::FidelityAccumulator acc;
   acc.Add(AsStudent(t), t.seg, t);
   acc.Add(AsStudent(t), LabelImage(), t);  // no mesh labels for this view
   EXPECT_EQ(acc.Views(), 2);
@@ -55,17 +55,17 @@ TEST(FidelityAccumulator, AStudentDrawingTheTeacherScoresPerfectly) {
 }
 
 TEST(FidelityAccumulator, ErrorsLandInTheirRegionsAndTheBaselineIsScoredAlike) {
-  const TeacherRender t = MakeTeacher();
+  const teacher::TeacherRender t = MakeTeacher();
   HeadView v = AsStudent(t);
   // The student draws one more row of hair below the teacher's (spill), coloured like the hair.
   for (int x = kSize / 2; x < kSize; ++x) {
     v.seg.at(12, x) = 2;
     for (int c = 0; c < 3; ++c) v.rgb.at(12, x, c) = t.rgb.at(11, x, c);
   }
-  FidelityAccumulator acc;
+  eval::FidelityAccumulator acc;
   acc.Add(v, LabelImage(), t);
   // A baseline that draws nothing: white, empty mask and labels.
-  const TeacherRender empty{Image(kSize, kSize, 3, 1.0f), LabelImage(kSize, kSize),
+  const teacher::TeacherRender empty{Image(kSize, kSize, 3, 1.0f), LabelImage(kSize, kSize),
                             LabelImage(kSize, kSize)};
   acc.AddBaseline(empty, t);
   const nlohmann::json r = acc.Results();
@@ -81,7 +81,7 @@ TEST(FidelityAccumulator, ErrorsLandInTheirRegionsAndTheBaselineIsScoredAlike) {
 }
 
 TEST(FidelityAccumulator, ASwapThatRecoloursTheHairChangesTheHairOnly) {
-  const TeacherRender t = MakeTeacher();
+  const teacher::TeacherRender t = MakeTeacher();
   const HeadView v = AsStudent(t);
   HeadView swapped = v;
   for (int y = 4; y < 12; ++y) {
@@ -89,7 +89,7 @@ TEST(FidelityAccumulator, ASwapThatRecoloursTheHairChangesTheHairOnly) {
       for (int c = 0; c < 3; ++c) swapped.rgb.at(y, x, c) = 0.1f;
     }
   }
-  FidelityAccumulator acc;
+  eval::FidelityAccumulator acc;
   acc.Add(v, LabelImage(), t);
   acc.AddSwap(v, swapped);
   const nlohmann::json r = acc.Results();

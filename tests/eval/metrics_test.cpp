@@ -15,8 +15,8 @@ namespace {
 
 // The deterministic features the reference values were computed on (NumPy 1.24 / SciPy 1.10,
 // pytorch-fid's calculate_frechet_distance with scipy.linalg.sqrtm of the covariance product).
-FeatureStats MakeFeatures(int n, int d, double a, double scale, double shift) {
-  FeatureStats stats(d);
+eval::FeatureStats MakeFeatures(int n, int d, double a, double scale, double shift) {
+  eval::FeatureStats stats(d);
   std::vector<float> row(d);
   std::vector<double> rowd(d);
   for (int i = 0; i < n; ++i) {
@@ -58,30 +58,30 @@ TEST(FrechetDistance, MatchesTheStandardFormula) {
     Eigen::MatrixXd s1, s2;
     stats_d(c.n1, c.d, c.a1, 1.0, 0.0, &mu1, &s1);
     stats_d(c.n2, c.d, c.a2, c.scale2, c.shift2, &mu2, &s2);
-    const double fd = FrechetDistance(mu1, s1, mu2, s2);
+    const double fd = eval::FrechetDistance(mu1, s1, mu2, s2);
     EXPECT_NEAR(fd, c.reference, 1e-6 * c.reference);
     // Through FeatureStats (float32 features): the same to float precision.
-    const double fd_stats = FrechetDistance(MakeFeatures(c.n1, c.d, c.a1, 1.0, 0.0),
+    const double fd_stats = eval::FrechetDistance(MakeFeatures(c.n1, c.d, c.a1, 1.0, 0.0),
                                             MakeFeatures(c.n2, c.d, c.a2, c.scale2, c.shift2));
     EXPECT_NEAR(fd_stats, c.reference, 1e-4 * c.reference);
   }
 }
 
 TEST(FrechetDistance, ZeroForIdenticalAndGrowsWithShift) {
-  const FeatureStats a = MakeFeatures(200, 6, 0.3, 1.0, 0.0);
-  EXPECT_NEAR(FrechetDistance(a, a), 0.0, 1e-9);
-  const FeatureStats b = MakeFeatures(200, 6, 0.3, 1.0, 0.5);
+  const eval::FeatureStats a = MakeFeatures(200, 6, 0.3, 1.0, 0.0);
+  EXPECT_NEAR(eval::FrechetDistance(a, a), 0.0, 1e-9);
+  const eval::FeatureStats b = MakeFeatures(200, 6, 0.3, 1.0, 0.5);
   // A pure mean shift by 0.5 in 6 dimensions adds 6 * 0.25.
-  EXPECT_NEAR(FrechetDistance(a, b), 1.5, 1e-5);
-  EXPECT_THROW(FrechetDistance(a, MakeFeatures(10, 5, 0, 1, 0)), Error);
+  EXPECT_NEAR(eval::FrechetDistance(a, b), 1.5, 1e-5);
+  EXPECT_THROW(eval::FrechetDistance(a, MakeFeatures(10, 5, 0, 1, 0)), Error);
 }
 
 TEST(ImageMetrics, PsnrSsimAndIou) {
   Image a(32, 32, 3, 0.5f), b = a;
-  EXPECT_TRUE(std::isinf(Psnr(a, b)));
-  EXPECT_NEAR(Ssim(a, b), 1.0, 1e-12);
+  EXPECT_TRUE(std::isinf(eval::Psnr(a, b)));
+  EXPECT_NEAR(eval::Ssim(a, b), 1.0, 1e-12);
   for (float& v : b.data) v += 0.1f;
-  EXPECT_NEAR(Psnr(a, b), 20.0, 1e-4);  // MSE 0.01
+  EXPECT_NEAR(eval::Psnr(a, b), 20.0, 1e-4);  // MSE 0.01
   // Structure destroyed: a checkerboard against its inverse has strongly negative SSIM.
   Image c(32, 32, 1), d(32, 32, 1);
   for (int y = 0; y < 32; ++y)
@@ -89,8 +89,8 @@ TEST(ImageMetrics, PsnrSsimAndIou) {
       c.at(y, x, 0) = ((x + y) % 2) ? 1.0f : 0.0f;
       d.at(y, x, 0) = 1.0f - c.at(y, x, 0);
     }
-  EXPECT_LT(Ssim(c, d), -0.9);
-  EXPECT_THROW(Psnr(a, c), Error);
+  EXPECT_LT(eval::Ssim(c, d), -0.9);
+  EXPECT_THROW(eval::Psnr(a, c), Error);
 
   LabelImage m1(10, 10), m2(10, 10);
   for (int y = 0; y < 10; ++y)
@@ -102,9 +102,9 @@ TEST(ImageMetrics, PsnrSsimAndIou) {
   LabelImage s1(4, 1), s2(4, 1);
   s1.data = {0, 1, 2, 2};
   s2.data = {0, 2, 2, 1};
-  EXPECT_NEAR(LabelIou(s1, s2, 2), 1.0 / 3.0, 1e-12);
-  EXPECT_NEAR(LabelIou(s1, s2, 0), 1.0, 1e-12);
-  EXPECT_TRUE(std::isnan(LabelIou(s1, s2, 5)));
+  EXPECT_NEAR(eval::LabelIou(s1, s2, 2), 1.0 / 3.0, 1e-12);
+  EXPECT_NEAR(eval::LabelIou(s1, s2, 0), 1.0, 1e-12);
+  EXPECT_TRUE(std::isnan(eval::LabelIou(s1, s2, 5)));
 }
 
 TEST(ImageMetrics, SquaredErrorByLabelSplitsTheTotal) {
@@ -115,7 +115,7 @@ TEST(ImageMetrics, SquaredErrorByLabelSplitsTheTotal) {
     b.at(0, x, 0) = 0.1f * (x + 1);  // row 0: labels 0, 0, 1, 1
     b.at(1, x, 2) = 0.5f;            // row 1: labels 2, 2, 2, 3
   }
-  const RegionError r = SquaredErrorByLabel(a, b, labels, 3);
+  const eval::RegionError r = eval::SquaredErrorByLabel(a, b, labels, 3);
   ASSERT_EQ(r.squared_error.size(), 3u);
   EXPECT_NEAR(r.squared_error[0], 0.01 + 0.04, 1e-6);
   EXPECT_NEAR(r.squared_error[1], 0.09 + 0.16, 1e-6);
@@ -124,11 +124,11 @@ TEST(ImageMetrics, SquaredErrorByLabelSplitsTheTotal) {
   EXPECT_EQ(r.pixels[1], 2);
   EXPECT_EQ(r.pixels[2], 3);
   // With every label counted the regions add up to the whole image's squared error.
-  const RegionError all = SquaredErrorByLabel(a, b, labels, 4);
+  const eval::RegionError all = eval::SquaredErrorByLabel(a, b, labels, 4);
   const double total =
       all.squared_error[0] + all.squared_error[1] + all.squared_error[2] + all.squared_error[3];
-  EXPECT_NEAR(10.0 * std::log10(1.0 / (total / a.data.size())), Psnr(a, b), 1e-4);
-  EXPECT_THROW(SquaredErrorByLabel(a, b, LabelImage(3, 2), 3), Error);
+  EXPECT_NEAR(10.0 * std::log10(1.0 / (total / a.data.size())), eval::Psnr(a, b), 1e-4);
+  EXPECT_THROW(eval::SquaredErrorByLabel(a, b, LabelImage(3, 2), 3), Error);
 }
 
 TEST(ImageMetrics, MeanColourOfLabelAveragesOnlyThatLabel) {
@@ -136,15 +136,15 @@ TEST(ImageMetrics, MeanColourOfLabelAveragesOnlyThatLabel) {
   LabelImage labels(3, 1);
   labels.data = {2, 1, 2};
   image.at(0, 0, 0) = 0.2f, image.at(0, 2, 0) = 0.6f, image.at(0, 1, 1) = 1.0f;
-  const RegionColour hair = MeanColourOfLabel(image, labels, 2);
+  const eval::RegionColour hair = eval::MeanColourOfLabel(image, labels, 2);
   ASSERT_EQ(hair.pixels, 2);
   ASSERT_EQ(hair.mean.size(), 3u);
   EXPECT_NEAR(hair.mean[0], 0.4, 1e-6);
   EXPECT_NEAR(hair.mean[1], 0.0, 1e-12);  // the face pixel's green is not counted
-  const RegionColour none = MeanColourOfLabel(image, labels, 0);
+  const eval::RegionColour none = eval::MeanColourOfLabel(image, labels, 0);
   EXPECT_EQ(none.pixels, 0);
   EXPECT_TRUE(none.mean.empty());
-  EXPECT_THROW(MeanColourOfLabel(image, LabelImage(2, 1), 2), Error);
+  EXPECT_THROW(eval::MeanColourOfLabel(image, LabelImage(2, 1), 2), Error);
 }
 
 TEST(ImageMetrics, CompareSilhouettesCountsSpillMissAndShift) {
@@ -152,28 +152,28 @@ TEST(ImageMetrics, CompareSilhouettesCountsSpillMissAndShift) {
   LabelImage student(4, 1), teacher(4, 1);
   student.data = {0, 1, 1, 2};
   teacher.data = {255, 200, 100, 0};  // 100 is below the mask threshold
-  const SilhouetteError e = CompareSilhouettes(student, teacher);
+  const eval::SilhouetteError e = eval::CompareSilhouettes(student, teacher);
   EXPECT_NEAR(e.spill, 2.0 / 4, 1e-12);
   EXPECT_NEAR(e.spill_hair, 1.0 / 4, 1e-12);
   EXPECT_NEAR(e.miss, 1.0 / 4, 1e-12);
   EXPECT_NEAR(e.shift_x_px, 2.5 - 1.0, 1e-12);  // centroids 2.5 and 1.0
   EXPECT_NEAR(e.shift_y_px, 0.0, 1e-12);
-  const SilhouetteError same = CompareSilhouettes(LabelImage(4, 1), LabelImage(4, 1));
+  const eval::SilhouetteError same = eval::CompareSilhouettes(LabelImage(4, 1), LabelImage(4, 1));
   EXPECT_EQ(same.spill + same.miss + same.shift_x_px, 0.0);
-  EXPECT_THROW(CompareSilhouettes(student, LabelImage(3, 1)), Error);
+  EXPECT_THROW(eval::CompareSilhouettes(student, LabelImage(3, 1)), Error);
 }
 
 TEST(ImageMetrics, CorrelationOfSeries) {
-  EXPECT_NEAR(Correlation({1, 2, 3}, {2, 4, 6}), 1.0, 1e-12);
-  EXPECT_NEAR(Correlation({1, 2, 3}, {3, 2, 1}), -1.0, 1e-12);
-  EXPECT_NEAR(Correlation({1, 2, 3, 4}, {1, -1, -1, 1}), 0.0, 1e-12);
-  EXPECT_TRUE(std::isnan(Correlation({1, 1, 1}, {1, 2, 3})));
-  EXPECT_TRUE(std::isnan(Correlation({1}, {1})));
-  EXPECT_THROW(Correlation({1, 2}, {1}), Error);
+  EXPECT_NEAR(eval::Correlation({1, 2, 3}, {2, 4, 6}), 1.0, 1e-12);
+  EXPECT_NEAR(eval::Correlation({1, 2, 3}, {3, 2, 1}), -1.0, 1e-12);
+  EXPECT_NEAR(eval::Correlation({1, 2, 3, 4}, {1, -1, -1, 1}), 0.0, 1e-12);
+  EXPECT_TRUE(std::isnan(eval::Correlation({1, 1, 1}, {1, 2, 3})));
+  EXPECT_TRUE(std::isnan(eval::Correlation({1}, {1})));
+  EXPECT_THROW(eval::Correlation({1, 2}, {1}), Error);
 }
 
 TEST(Features, BuiltinIsNamedApartFromFidAndSeesDifferences) {
-  auto ex = MakeBuiltinExtractor();
+  auto ex = eval::MakeBuiltinExtractor();
   EXPECT_EQ(ex->MetricName(), "fd_builtin");
   Image white(64, 64, 3, 1.0f), red(64, 64, 3, 0.0f);
   for (int y = 0; y < 64; ++y)
@@ -204,19 +204,19 @@ TEST(Features, TorchScriptNetworkIsLoadedAndCalled) {
   )");
   const std::string path = (dir / "probe.pt").string();
   m.save(path);
-  auto ex = MakeTorchScriptExtractor(path, "cpu", 32);
+  auto ex = eval::MakeTorchScriptExtractor(path, "cpu", 32);
   EXPECT_EQ(ex->MetricName(), "fid");
   ASSERT_EQ(ex->Dim(), 4);  // called with return_features=True
   Image img(16, 16, 3, 0.5f);
   const auto f = ex->Extract({img});
   EXPECT_NEAR(f[0], 127.5f, 1e-3);  // images are given in [0, 255]
   EXPECT_NEAR(f[3], 127.5f, 1e-3);
-  EXPECT_THROW(MakeTorchScriptExtractor((dir / "missing.pt").string()), InputError);
+  EXPECT_THROW(eval::MakeTorchScriptExtractor((dir / "missing.pt").string()), InputError);
   std::FILE* bad = std::fopen((dir / "bad.pt").c_str(), "w");
   std::fputs("not a zip", bad);
   std::fclose(bad);
-  EXPECT_THROW(MakeTorchScriptExtractor((dir / "bad.pt").string()), InputError);
-  EXPECT_THROW(MakeTorchScriptExtractor(path, "tpu"), OptionError);
+  EXPECT_THROW(eval::MakeTorchScriptExtractor((dir / "bad.pt").string()), InputError);
+  EXPECT_THROW(eval::MakeTorchScriptExtractor(path, "tpu"), OptionError);
 }
 
 TEST(Features, IdentityEmbeddingsAreUnitVectors) {
@@ -228,7 +228,7 @@ TEST(Features, IdentityEmbeddingsAreUnitVectors) {
   )");
   const std::string path = (dir / "id.pt").string();
   m.save(path);
-  IdentityNetwork net(path, "cpu", 16);
+  eval::IdentityNetwork net(path, "cpu", 16);
   EXPECT_EQ(net.Dim(), 6);
   const auto e = net.Embed({Image(20, 20, 3, 0.3f)});
   double norm = 0;

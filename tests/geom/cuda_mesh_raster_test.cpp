@@ -53,8 +53,8 @@ std::vector<Camera> Cameras() {
 
 // Three interpenetrating tilted discs with labels 1, 2, 3 and an occluder with label 0, each
 // mesh's vertices repeated for the B views.
-std::vector<LabelMesh> Scene(int64_t views) {
-  std::vector<LabelMesh> meshes;
+std::vector<geom::LabelMesh> Scene(int64_t views) {
+  std::vector<geom::LabelMesh> meshes;
   const double params[3][5] = {
       {0.0, 0.0, 2.0, 0.5, 0.6}, {0.2, 0.1, 2.1, 0.4, -0.5}, {-0.2, 0.15, 1.9, 0.3, 0.2}};
   for (int m = 0; m < 3; ++m) {
@@ -75,9 +75,9 @@ struct Result {
 
 // Renders `meshes` seen by `cameras` on `device` with a fixed random loss of the image and
 // back-propagates.
-Result RenderAndBackward(std::vector<LabelMesh> meshes, const std::vector<Camera>& cameras,
+Result RenderAndBackward(std::vector<geom::LabelMesh> meshes, const std::vector<Camera>& cameras,
                          const torch::Device& device, int width, int height) {
-  for (LabelMesh& m : meshes) {
+  for (geom::LabelMesh& m : meshes) {
     m.vertices = m.vertices.to(device).requires_grad_(true);
     m.faces = m.faces.to(device);
   }
@@ -87,11 +87,11 @@ Result RenderAndBackward(std::vector<LabelMesh> meshes, const std::vector<Camera
   const torch::Tensor weights = torch::cos(0.37 * xs + 0.91 * ys + 0.05 * xs * ys)
                                     .expand({int64_t(cameras.size()), height, width})
                                     .to(device);
-  const torch::Tensor image = RenderMeshLabels(meshes, WorldFromCamTensor(cameras).to(device),
-                                               KNormTensor(cameras).to(device), width, height);
+  const torch::Tensor image = geom::RenderMeshLabels(meshes, geom::WorldFromCamTensor(cameras).to(device),
+                                               geom::KNormTensor(cameras).to(device), width, height);
   (image * weights).sum().backward();
   Result r{image.detach().cpu(), {}};
-  for (const LabelMesh& m : meshes) r.grads.push_back(m.vertices.grad().cpu());
+  for (const geom::LabelMesh& m : meshes) r.grads.push_back(m.vertices.grad().cpu());
   return r;
 }
 
@@ -125,8 +125,8 @@ TEST(CudaMeshRaster, BatchedEqualsOneByOne) {
   const int width = 96, height = 80;
   const Result batched = RenderAndBackward(Scene(3), Cameras(), torch::kCUDA, width, height);
   for (int64_t b = 0; b < 3; ++b) {
-    std::vector<LabelMesh> one = Scene(3);
-    for (LabelMesh& m : one) m.vertices = m.vertices.slice(0, b, b + 1).contiguous();
+    std::vector<geom::LabelMesh> one = Scene(3);
+    for (geom::LabelMesh& m : one) m.vertices = m.vertices.slice(0, b, b + 1).contiguous();
     const Result single = RenderAndBackward(one, {Cameras()[b]}, torch::kCUDA, width, height);
     EXPECT_TRUE(torch::equal(single.image[0], batched.image[b])) << "view " << b;
     for (size_t m = 0; m < single.grads.size(); ++m) {
@@ -144,7 +144,7 @@ TEST(CudaMeshRaster, EdgeGradientMatchesFiniteDifferenceOfAreaOnTheGpu) {
   Camera front;
   front.k_norm << 1.0, 0.0, 0.5, 0.0, 1.0, 0.5, 0.0, 0.0, 1.0;
   const std::vector<Camera> cameras = {front};
-  const torch::Tensor wfc = WorldFromCamTensor(cameras).cuda(), kn = KNormTensor(cameras).cuda();
+  const torch::Tensor wfc = geom::WorldFromCamTensor(cameras).cuda(), kn = geom::KNormTensor(cameras).cuda();
   torch::Tensor v, f;
   const double cx = 0.03, cy = -0.04;
   MakeDisc(cx, cy, 2.0, 0.45, 96, 0.0, &v, &f);
@@ -155,10 +155,10 @@ TEST(CudaMeshRaster, EdgeGradientMatchesFiniteDifferenceOfAreaOnTheGpu) {
   direction.select(2, 1) -= cy;
   direction.select(2, 2).zero_();
   torch::Tensor vg = v.clone().requires_grad_(true);
-  RenderMeshLabels({{vg, f, 1.0f}}, wfc, kn, size, size).sum().backward();
+  geom::RenderMeshLabels({{vg, f, 1.0f}}, wfc, kn, size, size).sum().backward();
   const double estimate = (vg.grad() * direction).sum().item<double>();
   auto area_at = [&](double scale) {
-    return RenderMeshLabels({{v + scale * direction, f, 1.0f}}, wfc, kn, size, size)
+    return geom::RenderMeshLabels({{v + scale * direction, f, 1.0f}}, wfc, kn, size, size)
         .sum()
         .item<double>();
   };
@@ -170,10 +170,10 @@ TEST(CudaMeshRaster, EdgeGradientMatchesFiniteDifferenceOfAreaOnTheGpu) {
 
 TEST(CudaMeshRaster, MixedDevicesAreRefused) {
   GH_REQUIRE_CUDA();
-  std::vector<LabelMesh> meshes = Scene(1);
+  std::vector<geom::LabelMesh> meshes = Scene(1);
   meshes[0].vertices = meshes[0].vertices.cuda();
   const std::vector<Camera> cameras(1);
-  EXPECT_THROW(RenderMeshLabels(meshes, WorldFromCamTensor(cameras), KNormTensor(cameras), 32, 32),
+  EXPECT_THROW(geom::RenderMeshLabels(meshes, geom::WorldFromCamTensor(cameras), geom::KNormTensor(cameras), 32, 32),
                Error);
 }
 

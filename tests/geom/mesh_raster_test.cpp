@@ -52,8 +52,8 @@ TEST(MeshRasterTest, CoveredAreaMatchesAnalyticValue) {
   const std::vector<Camera> cameras = {FrontCamera()};
   torch::Tensor v, f;
   MakeDisc(0.05, -0.02, 2.0, 0.5, 128, &v, &f);
-  torch::Tensor image = RenderMeshLabels({{v, f, 2.0f}}, WorldFromCamTensor(cameras),
-                                         KNormTensor(cameras), size, size);
+  torch::Tensor image = geom::RenderMeshLabels({{v, f, 2.0f}}, geom::WorldFromCamTensor(cameras),
+                                         geom::KNormTensor(cameras), size, size);
   ASSERT_EQ(image.sizes(), (torch::IntArrayRef{1, size, size}));
   // Radius in pixels: f * r / z.
   const double radius_px = size * 0.5 / 2.0;
@@ -61,20 +61,20 @@ TEST(MeshRasterTest, CoveredAreaMatchesAnalyticValue) {
               0.01 * kPi * radius_px * radius_px);
   EXPECT_EQ(Covered(image, 2.0f) + Covered(image, 0.0f), size * size);
   // A square of side 0.6 at depth 1.5: (128 * 0.6 / 1.5)^2 pixels.
-  image = RenderMeshLabels({{Quad(-0.3, -0.3, 0.3, 0.3, 1.5), QuadFaces(), 1.0f}},
-                           WorldFromCamTensor(cameras), KNormTensor(cameras), size, size);
+  image = geom::RenderMeshLabels({{Quad(-0.3, -0.3, 0.3, 0.3, 1.5), QuadFaces(), 1.0f}},
+                           geom::WorldFromCamTensor(cameras), geom::KNormTensor(cameras), size, size);
   const double side = size * 0.6 / 1.5;
   EXPECT_NEAR(Covered(image, 1.0f), side * side, 2.0 * side);
 }
 
 TEST(MeshRasterTest, NearerMeshWinsWhateverTheOrder) {
   const std::vector<Camera> cameras = {FrontCamera()};
-  const torch::Tensor wfc = WorldFromCamTensor(cameras), kn = KNormTensor(cameras);
-  LabelMesh near_mesh{Quad(-0.2, -0.2, 0.4, 0.4, 1.0), QuadFaces(), 2.0f};
-  LabelMesh far_mesh{Quad(-0.8, -0.8, 0.2, 0.2, 2.0), QuadFaces(), 1.0f};
+  const torch::Tensor wfc = geom::WorldFromCamTensor(cameras), kn = geom::KNormTensor(cameras);
+  geom::LabelMesh near_mesh{Quad(-0.2, -0.2, 0.4, 0.4, 1.0), QuadFaces(), 2.0f};
+  geom::LabelMesh far_mesh{Quad(-0.8, -0.8, 0.2, 0.2, 2.0), QuadFaces(), 1.0f};
   for (const auto& order :
-       {std::vector<LabelMesh>{near_mesh, far_mesh}, std::vector<LabelMesh>{far_mesh, near_mesh}}) {
-    torch::Tensor image = RenderMeshLabels(order, wfc, kn, 64, 64)[0];
+       {std::vector<geom::LabelMesh>{near_mesh, far_mesh}, std::vector<geom::LabelMesh>{far_mesh, near_mesh}}) {
+    torch::Tensor image = geom::RenderMeshLabels(order, wfc, kn, 64, 64)[0];
     EXPECT_EQ(image[32][32].item<float>(), 2.0f);  // both cover the centre
     EXPECT_EQ(image[30][30].item<float>(), 2.0f);
     EXPECT_EQ(image[10][10].item<float>(), 1.0f);  // only the far one
@@ -88,7 +88,7 @@ TEST(MeshRasterTest, NearerMeshWinsWhateverTheOrder) {
 TEST(MeshRasterTest, EdgeGradientMatchesFiniteDifferenceOfArea) {
   const int size = 160;
   const std::vector<Camera> cameras = {FrontCamera()};
-  const torch::Tensor wfc = WorldFromCamTensor(cameras), kn = KNormTensor(cameras);
+  const torch::Tensor wfc = geom::WorldFromCamTensor(cameras), kn = geom::KNormTensor(cameras);
   torch::Tensor v, f;
   const double cx = 0.03, cy = -0.04, z = 2.0;
   MakeDisc(cx, cy, z, 0.45, 96, &v, &f);
@@ -97,15 +97,15 @@ TEST(MeshRasterTest, EdgeGradientMatchesFiniteDifferenceOfArea) {
   direction.select(2, 1) -= cy;
   direction.select(2, 2).zero_();
   torch::Tensor vg = v.clone().requires_grad_(true);
-  RenderMeshLabels({{vg, f, 1.0f}}, wfc, kn, size, size).sum().backward();
+  geom::RenderMeshLabels({{vg, f, 1.0f}}, wfc, kn, size, size).sum().backward();
   const double estimate = (vg.grad() * direction).sum().item<double>();
   const double eps = 0.04;
   auto area_at = [&](double scale) {
-    return Covered(RenderMeshLabels({{v + scale * direction, f, 1.0f}}, wfc, kn, size, size), 1.0f);
+    return Covered(geom::RenderMeshLabels({{v + scale * direction, f, 1.0f}}, wfc, kn, size, size), 1.0f);
   };
   const double finite_difference = (area_at(eps) - area_at(-eps)) / (2 * eps);
   const double analytic =
-      2.0 * Covered(RenderMeshLabels({{v, f, 1.0f}}, wfc, kn, size, size), 1.0f);
+      2.0 * Covered(geom::RenderMeshLabels({{v, f, 1.0f}}, wfc, kn, size, size), 1.0f);
   EXPECT_NEAR(estimate, finite_difference, 0.05 * finite_difference);
   EXPECT_NEAR(estimate, analytic, 0.05 * analytic);
   // Depth: moving the disc away shrinks it, d area / d z = -2 area / z.
@@ -120,19 +120,19 @@ TEST(MeshRasterTest, EdgeGradientMatchesFiniteDifferenceOfArea) {
 TEST(MeshRasterTest, OccluderOwnsItsEdgeAndBlocksGradient) {
   const int size = 160;
   const std::vector<Camera> cameras = {FrontCamera()};
-  const torch::Tensor wfc = WorldFromCamTensor(cameras), kn = KNormTensor(cameras);
+  const torch::Tensor wfc = geom::WorldFromCamTensor(cameras), kn = geom::KNormTensor(cameras);
   torch::Tensor v, f;
   MakeDisc(0.0, 0.0, 2.0, 0.4, 96, &v, &f);
-  LabelMesh occluder{Quad(0.0, -1.0, 1.0, 1.0, 1.0), QuadFaces(), 0.0f};
+  geom::LabelMesh occluder{Quad(0.0, -1.0, 1.0, 1.0, 1.0), QuadFaces(), 0.0f};
   for (int direction_axis = 0; direction_axis < 2; ++direction_axis) {
     torch::Tensor vg = v.clone().requires_grad_(true);
-    RenderMeshLabels({{vg, f, 1.0f}, occluder}, wfc, kn, size, size).sum().backward();
+    geom::RenderMeshLabels({{vg, f, 1.0f}, occluder}, wfc, kn, size, size).sum().backward();
     torch::Tensor shift = torch::zeros_like(v);
     shift.select(2, direction_axis).fill_(1.0);
     const double estimate = (vg.grad() * shift).sum().item<double>();
     const double eps = 0.02;
     auto area_at = [&](double t) {
-      return Covered(RenderMeshLabels({{v + t * shift, f, 1.0f}, occluder}, wfc, kn, size, size),
+      return Covered(geom::RenderMeshLabels({{v + t * shift, f, 1.0f}, occluder}, wfc, kn, size, size),
                      1.0f);
     };
     const double finite_difference = (area_at(eps) - area_at(-eps)) / (2 * eps);
@@ -153,14 +153,14 @@ TEST(MeshRasterTest, OccluderOwnsItsEdgeAndBlocksGradient) {
 TEST(MeshRasterTest, LabelBoundaryGradientMatchesFiniteDifference) {
   const int size = 128;
   const std::vector<Camera> cameras = {FrontCamera()};
-  const torch::Tensor wfc = WorldFromCamTensor(cameras), kn = KNormTensor(cameras);
+  const torch::Tensor wfc = geom::WorldFromCamTensor(cameras), kn = geom::KNormTensor(cameras);
   torch::Tensor v, f;
   MakeDisc(0.0, 0.0, 1.5, 0.3, 64, &v, &f);
-  LabelMesh backdrop{Quad(-2.0, -2.0, 2.0, 2.0, 3.0), QuadFaces(), 1.0f};
+  geom::LabelMesh backdrop{Quad(-2.0, -2.0, 2.0, 2.0, 3.0), QuadFaces(), 1.0f};
   torch::manual_seed(4);
   torch::Tensor target = torch::randint(0, 3, {1, size, size}).to(torch::kFloat32);
   auto loss_of = [&](const torch::Tensor& vertices) {
-    torch::Tensor image = RenderMeshLabels({{vertices, f, 2.0f}, backdrop}, wfc, kn, size, size);
+    torch::Tensor image = geom::RenderMeshLabels({{vertices, f, 2.0f}, backdrop}, wfc, kn, size, size);
     return (image * target).sum();
   };
   torch::Tensor vg = v.clone().requires_grad_(true);
@@ -174,7 +174,7 @@ TEST(MeshRasterTest, LabelBoundaryGradientMatchesFiniteDifference) {
       (2 * eps);
   // With a random target the per-pixel gradients average out: compare against the expected rate
   // (mean target 1, label step 1, growth 2 x area) with the finite difference as a cross-check.
-  const double area = Covered(RenderMeshLabels({{v, f, 2.0f}}, wfc, kn, size, size), 2.0f);
+  const double area = Covered(geom::RenderMeshLabels({{v, f, 2.0f}}, wfc, kn, size, size), 2.0f);
   EXPECT_NEAR(estimate, 2.0 * area, 0.15 * 2.0 * area);
   EXPECT_NEAR(fd, 2.0 * area, 0.15 * 2.0 * area);
 }
@@ -189,13 +189,13 @@ TEST(MeshRasterTest, ViewsAreIndependent) {
   MakeDisc(0.0, 0.0, 2.0, 0.4, 32, &v, &f);
   torch::Tensor vg = v.expand({2, -1, -1}).clone().requires_grad_(true);
   torch::Tensor images =
-      RenderMeshLabels({{vg, f, 1.0f}}, WorldFromCamTensor(both), KNormTensor(both), 64, 48);
+      geom::RenderMeshLabels({{vg, f, 1.0f}}, geom::WorldFromCamTensor(both), geom::KNormTensor(both), 64, 48);
   (images * torch::linspace(0, 1, 64)).sum().backward();
   for (int b = 0; b < 2; ++b) {
     const std::vector<Camera> one = {both[b]};
     torch::Tensor vb = v.clone().requires_grad_(true);
     torch::Tensor image =
-        RenderMeshLabels({{vb, f, 1.0f}}, WorldFromCamTensor(one), KNormTensor(one), 64, 48);
+        geom::RenderMeshLabels({{vb, f, 1.0f}}, geom::WorldFromCamTensor(one), geom::KNormTensor(one), 64, 48);
     EXPECT_TRUE(torch::equal(image[0], images[b]));
     (image * torch::linspace(0, 1, 64)).sum().backward();
     EXPECT_LT((vb.grad()[0] - vg.grad()[b]).abs().max().item<double>(), 1e-9);
@@ -204,13 +204,13 @@ TEST(MeshRasterTest, ViewsAreIndependent) {
 
 TEST(MeshRasterTest, RejectsInconsistentInputs) {
   const std::vector<Camera> cameras = {FrontCamera()};
-  const torch::Tensor wfc = WorldFromCamTensor(cameras), kn = KNormTensor(cameras);
+  const torch::Tensor wfc = geom::WorldFromCamTensor(cameras), kn = geom::KNormTensor(cameras);
   torch::Tensor v, f;
   MakeDisc(0.0, 0.0, 2.0, 0.4, 8, &v, &f);
-  EXPECT_THROW(RenderMeshLabels({{v.expand({2, -1, -1}), f, 1.0f}}, wfc, kn, 32, 32), Error);
-  EXPECT_THROW(RenderMeshLabels({{v, f + 100, 1.0f}}, wfc, kn, 32, 32), Error);
-  EXPECT_THROW(RenderMeshLabels({}, wfc, kn, 32, 32), Error);
-  EXPECT_THROW(RenderMeshLabels({{v, f, 1.0f}}, wfc, kn, 0, 32), Error);
+  EXPECT_THROW(geom::RenderMeshLabels({{v.expand({2, -1, -1}), f, 1.0f}}, wfc, kn, 32, 32), Error);
+  EXPECT_THROW(geom::RenderMeshLabels({{v, f + 100, 1.0f}}, wfc, kn, 32, 32), Error);
+  EXPECT_THROW(geom::RenderMeshLabels({}, wfc, kn, 32, 32), Error);
+  EXPECT_THROW(geom::RenderMeshLabels({{v, f, 1.0f}}, wfc, kn, 0, 32), Error);
 }
 
 }  // namespace

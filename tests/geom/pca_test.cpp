@@ -39,10 +39,10 @@ std::vector<std::string> Names(int n) {
 }
 
 TEST(PcaTest, NMinusOneComponentsReconstructEveryFit) {
-  const TriMesh tmpl = MakeSphereCap(0.3, 1.5, 5, 12);
+  const TriMesh tmpl = geom::MakeSphereCap(0.3, 1.5, 5, 12);
   const int n = 7;
   const std::vector<TriMesh> fits = RandomFits(tmpl, n, 1);
-  const HairPca pca = ComputeHairPca(tmpl, fits, Names(n), n - 1);
+  const geom::HairPca pca = geom::ComputeHairPca(tmpl, fits, Names(n), n - 1);
   EXPECT_EQ(pca.num_valid_components, n - 1);
   // Orthonormal components, descending variances, ratios summing to one.
   const Eigen::MatrixXd gram = pca.components.transpose() * pca.components;
@@ -54,15 +54,15 @@ TEST(PcaTest, NMinusOneComponentsReconstructEveryFit) {
     EXPECT_LT((back.vertices - fits[i].vertices).cwiseAbs().maxCoeff(), 1e-9) << "fit " << i;
   }
   // With fewer components the reconstruction is no longer exact.
-  const HairPca small = ComputeHairPca(tmpl, fits, Names(n), 2);
+  const geom::HairPca small = geom::ComputeHairPca(tmpl, fits, Names(n), 2);
   const TriMesh approx = small.MeshAt(small.Project(fits[0].vertices));
   EXPECT_GT((approx.vertices - fits[0].vertices).cwiseAbs().maxCoeff(), 1e-4);
 }
 
 TEST(PcaTest, MoreComponentsThanFitsArePaddedWithZeros) {
-  const TriMesh tmpl = MakeSphereCap(0.3, 1.5, 4, 10);
+  const TriMesh tmpl = geom::MakeSphereCap(0.3, 1.5, 4, 10);
   const std::vector<TriMesh> fits = RandomFits(tmpl, 4, 2);
-  const HairPca pca = ComputeHairPca(tmpl, fits, Names(4), 32);
+  const geom::HairPca pca = geom::ComputeHairPca(tmpl, fits, Names(4), 32);
   EXPECT_EQ(pca.NumComponents(), 32);
   EXPECT_EQ(pca.num_valid_components, 3);
   EXPECT_EQ(pca.components.rightCols(29).cwiseAbs().maxCoeff(), 0.0);
@@ -71,11 +71,11 @@ TEST(PcaTest, MoreComponentsThanFitsArePaddedWithZeros) {
 
 TEST(PcaTest, FileRoundTripAndDifferentiableModel) {
   test::TempDir dir;
-  const TriMesh tmpl = MakeSphereCap(0.3, 1.5, 4, 10);
+  const TriMesh tmpl = geom::MakeSphereCap(0.3, 1.5, 4, 10);
   const std::vector<TriMesh> fits = RandomFits(tmpl, 5, 3);
-  const HairPca pca = ComputeHairPca(tmpl, fits, Names(5), 8);
-  WriteHairPca((dir / "pca").string(), pca);
-  const HairPca back = ReadHairPca((dir / "pca").string());
+  const geom::HairPca pca = geom::ComputeHairPca(tmpl, fits, Names(5), 8);
+  geom::WriteHairPca((dir / "pca").string(), pca);
+  const geom::HairPca back = geom::ReadHairPca((dir / "pca").string());
   EXPECT_EQ(back.NumComponents(), 8);
   EXPECT_EQ(back.num_valid_components, 4);
   EXPECT_EQ(back.subjects, pca.subjects);
@@ -87,7 +87,7 @@ TEST(PcaTest, FileRoundTripAndDifferentiableModel) {
   EXPECT_EQ((back.components - pca.components).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((back.mean - pca.mean).cwiseAbs().maxCoeff(), 0.0);
 
-  HairPcaModel model(back);
+  geom::HairPcaModel model(back);
   EXPECT_EQ(model.NumComponents(), 8);
   torch::Tensor theta = torch::zeros({2, 8});
   const Eigen::VectorXd theta_fit = back.Project(fits[1].vertices);
@@ -114,21 +114,21 @@ TEST(PcaTest, FileRoundTripAndDifferentiableModel) {
 }
 
 TEST(PcaTest, TopologyMismatchAndCorruptFilesAreRefused) {
-  const TriMesh tmpl = MakeSphereCap(0.3, 1.5, 4, 10);
+  const TriMesh tmpl = geom::MakeSphereCap(0.3, 1.5, 4, 10);
   std::vector<TriMesh> fits = RandomFits(tmpl, 3, 4);
   fits[1].faces.row(0).reverseInPlace();
   try {
-    ComputeHairPca(tmpl, fits, Names(3), 2);
+    geom::ComputeHairPca(tmpl, fits, Names(3), 2);
     FAIL() << "mismatched topology accepted";
   } catch (const InputError& e) {
     EXPECT_EQ(e.path(), "subject1");
   }
   test::TempDir dir;
-  const HairPca pca = ComputeHairPca(tmpl, RandomFits(tmpl, 3, 5), Names(3), 2);
-  WriteHairPca((dir / "pca").string(), pca);
+  const geom::HairPca pca = geom::ComputeHairPca(tmpl, RandomFits(tmpl, 3, 5), Names(3), 2);
+  geom::WriteHairPca((dir / "pca").string(), pca);
   WriteNpy((dir / "pca" / "mean.npy").string(), MakeNpy(std::vector<double>(6, 0.0), {2, 3}));
-  EXPECT_THROW(ReadHairPca((dir / "pca").string()), InputError);
-  EXPECT_THROW(ReadHairPca((dir / "missing").string()), InputError);
+  EXPECT_THROW(geom::ReadHairPca((dir / "pca").string()), InputError);
+  EXPECT_THROW(geom::ReadHairPca((dir / "missing").string()), InputError);
 }
 
 }  // namespace

@@ -36,8 +36,8 @@ Eigen::MatrixX3d Deform(const Eigen::MatrixX3d& v) {
 }
 
 TEST(PoissonTest, IdentityJacobiansGiveBackTheTemplate) {
-  const TriMesh cap = MakeSphereCap(0.4, 1.6, 6, 12, Eigen::Vector3d(0.1, 0.2, -0.05));
-  PoissonSolver solver(cap);
+  const TriMesh cap = geom::MakeSphereCap(0.4, 1.6, 6, 12, Eigen::Vector3d(0.1, 0.2, -0.05));
+  geom::PoissonSolver solver(cap);
   EXPECT_EQ(solver.NumComponents(), 1);
   torch::Tensor t = torch::tensor({solver.TemplateCentroid().x(), solver.TemplateCentroid().y(),
                                    solver.TemplateCentroid().z()},
@@ -48,14 +48,14 @@ TEST(PoissonTest, IdentityJacobiansGiveBackTheTemplate) {
 }
 
 TEST(PoissonTest, TwoComponentsKeepTheirPlacement) {
-  TriMesh a = MakeSphereCap(0.3, 1.2, 4, 8, Eigen::Vector3d(-0.4, 0.0, 0.0));
-  const TriMesh b = MakeSphereCap(0.2, 1.0, 3, 7, Eigen::Vector3d(0.5, 0.1, 0.2));
+  TriMesh a = geom::MakeSphereCap(0.3, 1.2, 4, 8, Eigen::Vector3d(-0.4, 0.0, 0.0));
+  const TriMesh b = geom::MakeSphereCap(0.2, 1.0, 3, 7, Eigen::Vector3d(0.5, 0.1, 0.2));
   TriMesh both;
   both.vertices.resize(a.NumVertices() + b.NumVertices(), 3);
   both.vertices << a.vertices, b.vertices;
   both.faces.resize(a.NumFaces() + b.NumFaces(), 3);
   both.faces << a.faces, (b.faces.array() + a.NumVertices()).matrix();
-  PoissonSolver solver(both);
+  geom::PoissonSolver solver(both);
   EXPECT_EQ(solver.NumComponents(), 2);
   const Eigen::Vector3d c = solver.TemplateCentroid();
   torch::Tensor t = torch::tensor({c.x(), c.y(), c.z()}, torch::kFloat64).unsqueeze(0);
@@ -64,8 +64,8 @@ TEST(PoissonTest, TwoComponentsKeepTheirPlacement) {
 }
 
 TEST(PoissonTest, JacobiansOfADeformedMeshReproduceIt) {
-  const TriMesh cap = MakeSphereCap(0.4, 1.4, 6, 14);
-  PoissonSolver solver(cap);
+  const TriMesh cap = geom::MakeSphereCap(0.4, 1.4, 6, 14);
+  geom::PoissonSolver solver(cap);
   const Eigen::MatrixX3d deformed = Deform(cap.vertices);
   torch::Tensor jac = solver.JacobiansOf(deformed).unsqueeze(0);
   const Eigen::Vector3d mean = deformed.colwise().mean().transpose();
@@ -85,8 +85,8 @@ TEST(PoissonTest, JacobiansOfADeformedMeshReproduceIt) {
 }
 
 TEST(PoissonTest, TranslationAddsAndBatchesAreIndependent) {
-  const TriMesh cap = MakeSphereCap(0.4, 1.4, 5, 10);
-  PoissonSolver solver(cap);
+  const TriMesh cap = geom::MakeSphereCap(0.4, 1.4, 5, 10);
+  geom::PoissonSolver solver(cap);
   torch::manual_seed(1);
   torch::Tensor jac = IdentityJacobians(2, cap.NumFaces()) +
                       0.1 * torch::randn({2, cap.NumFaces(), 3, 3}, torch::kFloat64);
@@ -107,8 +107,8 @@ TEST(PoissonTest, TranslationAddsAndBatchesAreIndependent) {
 }
 
 TEST(PoissonTest, GradientsMatchFiniteDifferences) {
-  const TriMesh cap = MakeSphereCap(0.4, 1.3, 3, 7);
-  PoissonSolver solver(cap);
+  const TriMesh cap = geom::MakeSphereCap(0.4, 1.3, 3, 7);
+  geom::PoissonSolver solver(cap);
   torch::manual_seed(2);
   const int batch = 2;
   torch::Tensor jac = (IdentityJacobians(batch, cap.NumFaces()) +
@@ -148,14 +148,14 @@ TEST(PoissonTest, GradientsMatchFiniteDifferences) {
 }
 
 TEST(PoissonTest, RejectsBadShapesAndDegenerateTemplates) {
-  const TriMesh cap = MakeSphereCap(0.4, 1.3, 3, 7);
-  PoissonSolver solver(cap);
+  const TriMesh cap = geom::MakeSphereCap(0.4, 1.3, 3, 7);
+  geom::PoissonSolver solver(cap);
   EXPECT_THROW(solver.Solve(torch::zeros({1, cap.NumFaces() + 1, 3, 3}), torch::zeros({1, 3})),
                Error);
   EXPECT_THROW(solver.Solve(IdentityJacobians(2, cap.NumFaces()), torch::zeros({1, 3})), Error);
   TriMesh degenerate = cap;
   degenerate.faces(0, 2) = degenerate.faces(0, 1);
-  EXPECT_THROW(PoissonSolver{degenerate}, Error);
+  EXPECT_THROW(geom::PoissonSolver{degenerate}, Error);
 }
 
 }  // namespace

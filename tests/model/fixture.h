@@ -67,7 +67,7 @@ inline TriMesh TestHairTemplate() {
 }
 
 // Hair fits: the template made longer / wider by random amounts; their PCA.
-inline HairPca TestHairPca(const TriMesh& hair, int components = 4) {
+inline geom::HairPca TestHairPca(const TriMesh& hair, int components = 4) {
   std::vector<TriMesh> fits;
   std::vector<std::string> names;
   std::mt19937_64 rng(3);
@@ -83,7 +83,7 @@ inline HairPca TestHairPca(const TriMesh& hair, int components = 4) {
     fits.push_back(fit);
     names.push_back("fit" + std::to_string(i));
   }
-  return ComputeHairPca(hair, fits, names, components);
+  return geom::ComputeHairPca(hair, fits, names, components);
 }
 
 inline void WriteTestTemplates(const fs::path& dir, const TriMesh& face, const TriMesh& hair) {
@@ -98,7 +98,7 @@ inline void WriteTestInputs(const fs::path& root, int subjects, int views, int r
   SetQuiet(true);
   const TriMesh face = TestFaceTemplate(), hair = TestHairTemplate();
   WriteTestTemplates(root / "templates", face, hair);
-  WriteHairPca((root / "pca").string(), TestHairPca(hair));
+  geom::WriteHairPca((root / "pca").string(), TestHairPca(hair));
   stages::TeacherOptions t;
   t.out = (root / "data").string();
   t.subjects = subjects;

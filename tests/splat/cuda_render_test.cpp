@@ -62,7 +62,7 @@ struct Result {
 
 Result RenderAndBackward(Scene s, const Loss& loss) {
   for (int i : kDifferentiable) *s.Inputs()[i] = s.Inputs()[i]->detach().requires_grad_(true);
-  const RenderOutput out = Render(s);
+  const splat::RenderOutput out = Render(s);
   loss(out).backward();
   Result r{out.features.detach().cpu().to(torch::kFloat64),
            out.alpha.detach().cpu().to(torch::kFloat64),

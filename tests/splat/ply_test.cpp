@@ -15,11 +15,11 @@
 namespace gh {
 namespace {
 
-GaussianCloud RandomCloud(size_t n, int num_rest, uint32_t seed) {
+splat::GaussianCloud RandomCloud(size_t n, int num_rest, uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   std::normal_distribution<float> g;
-  GaussianCloud c;
+  splat::GaussianCloud c;
   c.num_rest = num_rest;
   for (size_t i = 0; i < n; ++i) {
     for (int k = 0; k < 3; ++k) c.means.push_back(u(rng) - 0.5f);
@@ -55,20 +55,20 @@ TEST(GaussianPly, HeaderIsExactlyTheStandardOne) {
       "property float scale_0\nproperty float scale_1\nproperty float scale_2\n"
       "property float rot_0\nproperty float rot_1\nproperty float rot_2\nproperty float rot_3\n"
       "end_header\n";
-  EXPECT_EQ(GaussianPlyHeader(2, 3), expected);
+  EXPECT_EQ(splat::GaussianPlyHeader(2, 3), expected);
   test::TempDir dir;
-  WriteGaussianPly((dir / "a.ply").string(), RandomCloud(2, 3, 1));
+  splat::WriteGaussianPly((dir / "a.ply").string(), RandomCloud(2, 3, 1));
   const std::string bytes = ReadBytes(dir / "a.ply");
   EXPECT_EQ(bytes.substr(0, expected.size()), expected);
   EXPECT_EQ(bytes.size(), expected.size() + 2 * 20 * sizeof(float));
 }
 
 TEST(GaussianPly, StoredValuesFollowTheFormat) {
-  const GaussianCloud cloud = RandomCloud(5, 0, 2);
+  const splat::GaussianCloud cloud = RandomCloud(5, 0, 2);
   test::TempDir dir;
-  WriteGaussianPly((dir / "a.ply").string(), cloud);
+  splat::WriteGaussianPly((dir / "a.ply").string(), cloud);
   const std::string bytes = ReadBytes(dir / "a.ply");
-  const size_t start = GaussianPlyHeader(5, 0).size();
+  const size_t start = splat::GaussianPlyHeader(5, 0).size();
   ASSERT_EQ(bytes.size(), start + 5 * 17 * sizeof(float));
   for (size_t i = 0; i < 5; ++i) {
     float r[17];
@@ -88,11 +88,11 @@ TEST(GaussianPly, StoredValuesFollowTheFormat) {
 
 TEST(GaussianPly, RoundTrip) {
   for (int num_rest : {0, 45}) {
-    const GaussianCloud cloud = RandomCloud(300, num_rest, 3 + num_rest);
+    const splat::GaussianCloud cloud = RandomCloud(300, num_rest, 3 + num_rest);
     test::TempDir dir;
     const std::string path = (dir / "cloud.ply").string();
-    WriteGaussianPly(path, cloud);
-    const GaussianCloud back = ReadGaussianPly(path);
+    splat::WriteGaussianPly(path, cloud);
+    const splat::GaussianCloud back = splat::ReadGaussianPly(path);
     ASSERT_EQ(back.size(), cloud.size());
     EXPECT_EQ(back.num_rest, num_rest);
     // Stored as is: bit exact.
@@ -109,8 +109,8 @@ TEST(GaussianPly, RoundTrip) {
     for (size_t i = 0; i < cloud.rgb.size(); ++i) EXPECT_NEAR(back.rgb[i], cloud.rgb[i], 1e-7);
     // The file itself round-trips: rewriting what was read stores the same values (to a float ulp).
     const std::string path2 = (dir / "again.ply").string();
-    WriteGaussianPly(path2, back);
-    const GaussianCloud again = ReadGaussianPly(path2);
+    splat::WriteGaussianPly(path2, back);
+    const splat::GaussianCloud again = splat::ReadGaussianPly(path2);
     EXPECT_EQ(again.means, cloud.means);
     EXPECT_EQ(again.quats, cloud.quats);
     for (size_t i = 0; i < cloud.rgb.size(); ++i) EXPECT_NEAR(again.rgb[i], back.rgb[i], 1e-7);
@@ -133,7 +133,7 @@ TEST(GaussianPly, ReadsOtherPropertyOrdersAndExtraProperties) {
   std::string bytes = header;
   bytes.append(reinterpret_cast<const char*>(row), sizeof(row));
   WriteBytes(dir / "other.ply", bytes);
-  const GaussianCloud c = ReadGaussianPly((dir / "other.ply").string());
+  const splat::GaussianCloud c = splat::ReadGaussianPly((dir / "other.ply").string());
   ASSERT_EQ(c.size(), 1u);
   EXPECT_EQ(c.means, (std::vector<float>{1, 2, 3}));
   EXPECT_FLOAT_EQ(c.opacities[0], 0.5f);
@@ -142,17 +142,17 @@ TEST(GaussianPly, ReadsOtherPropertyOrdersAndExtraProperties) {
   EXPECT_FLOAT_EQ(c.scales[2], 2.0f);
   EXPECT_EQ(c.quats, (std::vector<float>{1, 0, 0, 0}));
   EXPECT_FLOAT_EQ(c.rgb[0], 0.5f);
-  EXPECT_FLOAT_EQ(c.rgb[1], float(0.5 + kShC0));
-  EXPECT_FLOAT_EQ(c.rgb[2], float(0.5 - kShC0));
+  EXPECT_FLOAT_EQ(c.rgb[1], float(0.5 + splat::kShC0));
+  EXPECT_FLOAT_EQ(c.rgb[2], float(0.5 - splat::kShC0));
 }
 
 TEST(GaussianPly, ClampsOpacityAndScaleToFiniteStoredValues) {
-  GaussianCloud c = RandomCloud(2, 0, 4);
+  splat::GaussianCloud c = RandomCloud(2, 0, 4);
   c.opacities = {1.0f, 0.0f};
   c.scales[0] = 0.0f;
   test::TempDir dir;
-  WriteGaussianPly((dir / "a.ply").string(), c);
-  const GaussianCloud back = ReadGaussianPly((dir / "a.ply").string());
+  splat::WriteGaussianPly((dir / "a.ply").string(), c);
+  const splat::GaussianCloud back = splat::ReadGaussianPly((dir / "a.ply").string());
   EXPECT_NEAR(back.opacities[0], 1.0f, 2e-6);
   EXPECT_NEAR(back.opacities[1], 0.0f, 2e-6);
   EXPECT_LT(back.scales[0], 1e-20f);
@@ -161,13 +161,13 @@ TEST(GaussianPly, ClampsOpacityAndScaleToFiniteStoredValues) {
 TEST(GaussianPly, BadFilesAndCloudsGiveClearErrors) {
   test::TempDir dir;
   const std::string good = (dir / "good.ply").string();
-  WriteGaussianPly(good, RandomCloud(4, 0, 5));
+  splat::WriteGaussianPly(good, RandomCloud(4, 0, 5));
   const std::string bytes = ReadBytes(good);
   auto expect_input_error = [&](const std::string& content, const std::string& needle) {
     const std::filesystem::path p = dir / "bad.ply";
     WriteBytes(p, content);
     try {
-      ReadGaussianPly(p.string());
+      splat::ReadGaussianPly(p.string());
       ADD_FAILURE() << "no error for " << needle;
     } catch (const InputError& e) {
       EXPECT_EQ(e.path(), p.string());
@@ -187,18 +187,18 @@ TEST(GaussianPly, BadFilesAndCloudsGiveClearErrors) {
   expect_input_error(doubles, "only float properties");
   std::string nan_value = bytes;
   const float nan = std::nanf("");
-  std::memcpy(nan_value.data() + GaussianPlyHeader(4, 0).size(), &nan, sizeof(nan));
+  std::memcpy(nan_value.data() + splat::GaussianPlyHeader(4, 0).size(), &nan, sizeof(nan));
   expect_input_error(nan_value, "not finite");
   expect_input_error(bytes.substr(0, bytes.find("end_header")), "header ends early");
   expect_input_error(bytes.substr(0, 40), "unexpected header line");
-  EXPECT_THROW(ReadGaussianPly((dir / "missing.ply").string()), InputError);
+  EXPECT_THROW(splat::ReadGaussianPly((dir / "missing.ply").string()), InputError);
 
-  GaussianCloud uneven = RandomCloud(3, 0, 6);
+  splat::GaussianCloud uneven = RandomCloud(3, 0, 6);
   uneven.rgb.pop_back();
-  EXPECT_THROW(WriteGaussianPly((dir / "x.ply").string(), uneven), Error);
-  GaussianCloud nan_cloud = RandomCloud(3, 0, 6);
+  EXPECT_THROW(splat::WriteGaussianPly((dir / "x.ply").string(), uneven), Error);
+  splat::GaussianCloud nan_cloud = RandomCloud(3, 0, 6);
   nan_cloud.means[4] = nan;
-  EXPECT_THROW(WriteGaussianPly((dir / "x.ply").string(), nan_cloud), Error);
+  EXPECT_THROW(splat::WriteGaussianPly((dir / "x.ply").string(), nan_cloud), Error);
   EXPECT_FALSE(std::filesystem::exists(dir / "x.ply"));
 }
 

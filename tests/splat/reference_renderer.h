@@ -28,7 +28,7 @@ inline ReferenceOutput ReferenceRenderImage(
     const torch::Tensor& means, const torch::Tensor& quats, const torch::Tensor& scales,
     const torch::Tensor& opacities, const torch::Tensor& features,
     const torch::Tensor& world_from_cam, const torch::Tensor& k_norm,
-    const torch::Tensor& background, const RasterSettings& s) {
+    const torch::Tensor& background, const splat::RasterSettings& s) {
   using torch::indexing::Slice;
   const double width = s.width, height = s.height;
   const torch::Tensor rotation_wc = world_from_cam.index({Slice(0, 3), Slice(0, 3)});
@@ -42,7 +42,7 @@ inline ReferenceOutput ReferenceRenderImage(
   const torch::Tensor cov_cam = torch::matmul(torch::matmul(rotation_cw, cov_world), rotation_wc);
   const double fx = k_norm[0][0].item<double>() * width, cx = k_norm[0][2].item<double>() * width;
   const double fy = k_norm[1][1].item<double>() * height, cy = k_norm[1][2].item<double>() * height;
-  const double clamp = kSplatFovClampFraction;
+  const double clamp = splat::kSplatFovClampFraction;
   const torch::Tensor u = (x / z).clamp(-(cx / fx + clamp * 0.5 * width / fx),
                                         (width - cx) / fx + clamp * 0.5 * width / fx);
   const torch::Tensor v = (y / z).clamp(-(cy / fy + clamp * 0.5 * height / fy),
@@ -57,7 +57,7 @@ inline ReferenceOutput ReferenceRenderImage(
   const torch::Tensor c = cov2d.select(1, 1).select(1, 1) + s.eps2d;
   const torch::Tensor det = a * c - b * b;
   const torch::Tensor keep =
-      (z >= s.near_plane) & (z <= s.far_plane) & (opacities >= kSplatMinAlpha) & (det > 0);
+      (z >= s.near_plane) & (z <= s.far_plane) & (opacities >= splat::kSplatMinAlpha) & (det > 0);
   const torch::Tensor idx = torch::nonzero(keep).flatten();
   const torch::Tensor order =
       idx.index_select(0, std::get<1>(z.index_select(0, idx).sort(c10::optional<bool>(true), 0)));
@@ -87,12 +87,12 @@ inline ReferenceOutput ReferenceRenderImage(
       0.5 * (conic_a.unsqueeze(1) * dx * dx + conic_c.unsqueeze(1) * dy * dy) +
       conic_b.unsqueeze(1) * dx * dy;
   const torch::Tensor alpha = (opacities.index_select(0, order).unsqueeze(1) * torch::exp(-sigma))
-                                  .clamp_max(kSplatMaxAlpha);
-  const torch::Tensor valid = (sigma >= 0) & (alpha >= kSplatMinAlpha);
+                                  .clamp_max(splat::kSplatMaxAlpha);
+  const torch::Tensor valid = (sigma >= 0) & (alpha >= splat::kSplatMinAlpha);
   // Transmittance only falls, so "stop before T would reach the threshold" is the same as keeping
   // the valid Gaussians whose inclusive transmittance stays above it.
   const torch::Tensor inclusive = torch::cumprod(1 - alpha.detach() * valid, 0);
-  const torch::Tensor include = valid & (inclusive > kSplatMinTransmittance);
+  const torch::Tensor include = valid & (inclusive > splat::kSplatMinTransmittance);
   const torch::Tensor a_used = alpha * include;
   const torch::Tensor after = torch::cumprod(1 - a_used, 0);
   const torch::Tensor before =
@@ -115,7 +115,7 @@ inline ReferenceOutput ReferenceRender(const torch::Tensor& means, const torch::
                                        const torch::Tensor& features,
                                        const torch::Tensor& world_from_cam,
                                        const torch::Tensor& k_norm, const torch::Tensor& background,
-                                       const RasterSettings& s) {
+                                       const splat::RasterSettings& s) {
   std::vector<torch::Tensor> f, a, d;
   for (int64_t i = 0; i < means.size(0); ++i) {
     const ReferenceOutput o =

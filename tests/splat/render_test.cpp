@@ -83,7 +83,7 @@ double MaxAbs(const torch::Tensor& t) { return t.abs().max().item<double>(); }
 std::vector<torch::Tensor> FastGradients(Scene s, const Loss& loss) {
   // Fresh leaves: the scene's tensors are shared with the caller's copy.
   for (int i : kDifferentiable) *s.Inputs()[i] = s.Inputs()[i]->detach().requires_grad_(true);
-  const RenderOutput out = Render(s);
+  const splat::RenderOutput out = Render(s);
   loss(out.features, out.alpha, out.depth).backward();
   std::vector<torch::Tensor> grads;
   for (int i : kDifferentiable) grads.push_back(s.Inputs()[i]->grad().clone());
@@ -117,10 +117,10 @@ TEST(SplatRender, GradientsMatchFiniteDifferencesForEveryInput) {
     for (int64_t j = 0; j < flat.numel(); ++j) {
       const double x0 = flat[j].item<double>();
       flat[j] = x0 + h;
-      RenderOutput plus = Render(scene);
+      splat::RenderOutput plus = Render(scene);
       const double lp = loss(plus.features, plus.alpha, plus.depth).item<double>();
       flat[j] = x0 - h;
-      RenderOutput minus = Render(scene);
+      splat::RenderOutput minus = Render(scene);
       const double lm = loss(minus.features, minus.alpha, minus.depth).item<double>();
       flat[j] = x0;
       fds[j] = (lp - lm) / (2 * h);
@@ -143,7 +143,7 @@ TEST(SplatRender, GradientsMatchFiniteDifferencesForEveryInput) {
 
 // The fast renderer's outputs of a double scene against the dense reference renderer's.
 void ExpectOutputsMatchReference(const Scene& scene, uint32_t seed) {
-  const RenderOutput fast = Render(scene);
+  const splat::RenderOutput fast = Render(scene);
   const test::ReferenceOutput ref =
       ReferenceRender(scene.means, scene.quats, scene.scales, scene.opacities, scene.features,
                       scene.world_from_cam, scene.k_norm, scene.background, scene.settings);
@@ -191,7 +191,7 @@ TEST(SplatRender, LargeElongatedGaussiansMatchReference) {
 TEST(SplatRender, FloatKernelMatchesDoubleReference) {
   const Scene scene64 = RandomScene(11, 2, 200, 3, 64, 48);
   const Scene scene32 = scene64.To(torch::kFloat32);
-  const RenderOutput fast = Render(scene32);
+  const splat::RenderOutput fast = Render(scene32);
   ASSERT_EQ(fast.features.scalar_type(), torch::kFloat32);
   const test::ReferenceOutput ref = ReferenceRender(
       scene64.means, scene64.quats, scene64.scales, scene64.opacities, scene64.features,
@@ -214,7 +214,7 @@ TEST(SplatRender, FloatKernelMatchesDoubleReference) {
 
 TEST(SplatRender, BehindCameraOrOutsideImageContributesNothing) {
   Scene scene = RandomScene(21, 1, 30, 3, 32, 32);
-  const RenderOutput before = Render(scene);
+  const splat::RenderOutput before = Render(scene);
   // Extra Gaussians: one behind the camera, one beside the image, one in front of the near plane,
   // one beyond the far plane; large and opaque so that any leak would show.
   const torch::Tensor wfc = scene.world_from_cam[0];
@@ -232,7 +232,7 @@ TEST(SplatRender, BehindCameraOrOutsideImageContributesNothing) {
   more.scales = torch::cat({scene.scales, torch::full({1, 4, 3}, 0.05, torch::kFloat64)}, 1);
   more.opacities = torch::cat({scene.opacities, torch::full({1, 4}, 0.9, torch::kFloat64)}, 1);
   more.features = torch::cat({scene.features, torch::full({1, 4, 3}, 5.0, torch::kFloat64)}, 1);
-  const RenderOutput after = Render(more);
+  const splat::RenderOutput after = Render(more);
   EXPECT_EQ(MaxAbs(after.features - before.features), 0.0);
   EXPECT_EQ(MaxAbs(after.alpha - before.alpha), 0.0);
   EXPECT_EQ(MaxAbs(after.depth - before.depth), 0.0);
@@ -278,7 +278,7 @@ TEST(SplatRender, NonFiniteGaussiansAreCulled) {
     more.scales = torch::cat({scene.scales, scales}, 1);
     more.opacities = torch::cat({scene.opacities, opacities}, 1);
     more.features = torch::cat({scene.features, torch::full({1, extra, 3}, 5.0, opts)}, 1);
-    const RenderOutput before = Render(scene), after = Render(more);
+    const splat::RenderOutput before = Render(scene), after = Render(more);
     EXPECT_TRUE(torch::isfinite(after.features).all().item<bool>()) << dtype;
     EXPECT_TRUE(torch::isfinite(after.alpha).all().item<bool>()) << dtype;
     EXPECT_TRUE(torch::isfinite(after.depth).all().item<bool>()) << dtype;
@@ -338,7 +338,7 @@ TEST(SplatRender, AlphaAndDepthAtTheThresholds) {
     // Stacked Gaussians of opacity 0.5 (at the centre pixel nearly 0.5): compositing stops before
     // T falls to 1e-4, after 13 of them.
     Scene s = AxisScene(20, 0.5, size);
-    const RenderOutput out = Render(s);
+    const splat::RenderOutput out = Render(s);
     const test::ReferenceOutput ref =
         ReferenceRender(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
                         s.k_norm, s.background, s.settings);
@@ -349,14 +349,14 @@ TEST(SplatRender, AlphaAndDepthAtTheThresholds) {
     const double a = Render(one).alpha[0][centre][centre].item<double>();
     int used = 0;
     double t = 1, depth = 0;
-    while (t * (1 - a) > kSplatMinTransmittance && used < 20) {
+    while (t * (1 - a) > splat::kSplatMinTransmittance && used < 20) {
       depth += a * t * (2.0 + 0.1 * used);
       t *= 1 - a;
       ++used;
     }
     EXPECT_EQ(used, 13);
     EXPECT_NEAR(alpha, 1 - t, 1e-12);
-    EXPECT_GT(1 - alpha, kSplatMinTransmittance);
+    EXPECT_GT(1 - alpha, splat::kSplatMinTransmittance);
     EXPECT_NEAR(out.depth[0][centre][centre].item<double>(), depth / (1 - t), 1e-12);
     // Depth is an expectation over the visible Gaussians: between the first and the 13th.
     EXPECT_GT(out.depth[0][centre][centre].item<double>(), 2.0);
@@ -367,15 +367,15 @@ TEST(SplatRender, AlphaAndDepthAtTheThresholds) {
     Scene s = AxisScene(1, 0.999, size);
     s.scales = torch::full({1, 1, 3}, 0.2, torch::kFloat64);  // flat top over the centre pixels
     s.opacities.requires_grad_(true);
-    const RenderOutput out = Render(s);
-    EXPECT_DOUBLE_EQ(out.alpha[0][centre][centre].item<double>(), kSplatMaxAlpha);
+    const splat::RenderOutput out = Render(s);
+    EXPECT_DOUBLE_EQ(out.alpha[0][centre][centre].item<double>(), splat::kSplatMaxAlpha);
     out.alpha[0][centre][centre].backward();
     EXPECT_EQ(s.opacities.grad()[0][0].item<double>(), 0.0);
   }
   {
     // Opacity below 1/255: culled, nothing drawn, the background shows, depth is 0.
     Scene s = AxisScene(3, 0.99 / 255.0, size);
-    const RenderOutput out = Render(s);
+    const splat::RenderOutput out = Render(s);
     EXPECT_EQ(MaxAbs(out.alpha), 0.0);
     EXPECT_EQ(MaxAbs(out.depth), 0.0);
     EXPECT_EQ(MaxAbs(out.features - s.background.view({1, 1, 1, 2})), 0.0);
@@ -383,10 +383,10 @@ TEST(SplatRender, AlphaAndDepthAtTheThresholds) {
   {
     // Far from its centre a Gaussian falls below alpha 1/255 and stops contributing exactly there.
     Scene s = AxisScene(1, 0.8, size);
-    const RenderOutput out = Render(s);
+    const splat::RenderOutput out = Render(s);
     const torch::Tensor a = out.alpha[0];
     const torch::Tensor drawn = a > 0;
-    EXPECT_GE(a.masked_select(drawn).min().item<double>(), kSplatMinAlpha * (1 - 1e-12));
+    EXPECT_GE(a.masked_select(drawn).min().item<double>(), splat::kSplatMinAlpha * (1 - 1e-12));
     EXPECT_GT((a == 0).sum().item<int64_t>(), 0);
     // Depth is the Gaussian's depth wherever it is drawn, 0 elsewhere.
     EXPECT_LT(MaxAbs(out.depth.masked_select(drawn.unsqueeze(0)) - 2.0), 1e-12);
@@ -397,12 +397,12 @@ TEST(SplatRender, AlphaAndDepthAtTheThresholds) {
 TEST(SplatRender, BatchedEqualsOneByOne) {
   Scene scene = RandomScene(31, 3, 50, 5, 24, 40);
   const Loss loss(scene, 8);
-  const RenderOutput batched = Render(scene);
+  const splat::RenderOutput batched = Render(scene);
   const auto g_batched = FastGradients(scene, loss);
   for (int64_t b = 0; b < 3; ++b) {
     Scene one = scene;
     for (torch::Tensor* t : one.Inputs()) *t = t->slice(0, b, b + 1).contiguous();
-    const RenderOutput single = Render(one);
+    const splat::RenderOutput single = Render(one);
     EXPECT_EQ(MaxAbs(single.features - batched.features.slice(0, b, b + 1)), 0.0);
     EXPECT_EQ(MaxAbs(single.alpha - batched.alpha.slice(0, b, b + 1)), 0.0);
     EXPECT_EQ(MaxAbs(single.depth - batched.depth.slice(0, b, b + 1)), 0.0);
@@ -423,12 +423,12 @@ TEST(SplatRender, ThreadCountDoesNotChangeTheResult) {
   const Loss loss(scene, 1);
   const int saved = at::get_num_threads();
   at::set_num_threads(1);
-  const RenderOutput one = Render(scene);
+  const splat::RenderOutput one = Render(scene);
   const auto g_one = FastGradients(scene, loss);
   // Three threads too: the tile lists are then put together from three per-thread parts.
   for (const int threads : {2, 3}) {
     at::set_num_threads(threads);
-    const RenderOutput many = Render(scene);
+    const splat::RenderOutput many = Render(scene);
     const auto g_many = FastGradients(scene, loss);
     // The forward pass is deterministic per tile; the backward sums thread buffers in another
     // order.
@@ -526,7 +526,7 @@ TEST(SplatRender, NonContiguousInputsAndManyChannels) {
   strided.means = scene.means.transpose(1, 2).contiguous().transpose(1, 2);
   strided.features = scene.features.transpose(1, 2).contiguous().transpose(1, 2);
   ASSERT_FALSE(strided.means.is_contiguous());
-  const RenderOutput a = Render(scene), b = Render(strided);
+  const splat::RenderOutput a = Render(scene), b = Render(strided);
   EXPECT_EQ(MaxAbs(a.features - b.features), 0.0);
   EXPECT_EQ(a.features.size(3), 7);
   EXPECT_GT(MaxAbs(a.features), 0.0);

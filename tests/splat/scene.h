@@ -11,7 +11,7 @@ namespace gh::test {
 
 struct Scene {
   torch::Tensor means, quats, scales, opacities, features, world_from_cam, k_norm, background;
-  RasterSettings settings;
+  splat::RasterSettings settings;
 
   std::vector<torch::Tensor*> Inputs() {
     return {&means, &quats, &scales, &opacities, &features, &world_from_cam, &k_norm, &background};
@@ -24,8 +24,8 @@ struct Scene {
   }
 };
 
-inline RenderOutput Render(const Scene& s) {
-  return RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
+inline splat::RenderOutput Render(const Scene& s) {
+  return splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
                          s.k_norm, s.background, s.settings);
 }
 
@@ -52,7 +52,7 @@ struct Loss {
     return (f * wf.to(f.options())).sum() + (a * wa.to(a.options())).sum() +
            (d * wd.to(d.options())).sum();
   }
-  torch::Tensor operator()(const RenderOutput& o) const {
+  torch::Tensor operator()(const splat::RenderOutput& o) const {
     return (*this)(o.features, o.alpha, o.depth);
   }
 };

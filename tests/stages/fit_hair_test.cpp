@@ -19,8 +19,8 @@ namespace gh {
 namespace {
 
 // A hair-like cap over a spherical head.
-TriMesh HairCap() { return MakeSphereCap(0.27, 1.75, 10, 28, Eigen::Vector3d(0.0, 0.02, -0.01)); }
-TriMesh Head() { return MakeSphere(0.24, 12, 24, Eigen::Vector3d(0.0, -0.03, 0.0)); }
+TriMesh HairCap() { return geom::MakeSphereCap(0.27, 1.75, 10, 28, Eigen::Vector3d(0.0, 0.02, -0.01)); }
+TriMesh Head() { return geom::MakeSphere(0.24, 12, 24, Eigen::Vector3d(0.0, -0.03, 0.0)); }
 
 // Writes a capture whose hair segmentation is `hair` rendered over `head` from 8 orbit cameras.
 void WriteSyntheticCapture(const fs::path& dir, const TriMesh& hair, const TriMesh& head,
@@ -67,7 +67,7 @@ TriMesh DeformedTarget(const TriMesh& tmpl) {
     target.vertices(v, 1) = y - 0.6 * back * (0.3 - y);
     target.vertices(v, 2) = z - 0.15 * back + 0.01;
   }
-  PoissonSolver solver(tmpl);
+  geom::PoissonSolver solver(tmpl);
   // Round trip through the Jacobians so the target is exactly reachable.
   torch::Tensor jac = solver.JacobiansOf(target.vertices).unsqueeze(0);
   const Eigen::Vector3d mean = target.vertices.colwise().mean().transpose();
@@ -91,7 +91,7 @@ TEST(FitHairTest, RecoversAKnownDeformation) {
   options.iterations = 100;
   options.render_size = 128;
   options.threads = 2;
-  const FitHairResult result = stages::FitHair::Run(options);
+  const geom::FitHairResult result = stages::FitHair::Run(options);
   EXPECT_LT(result.mean_iou_before, 0.9);
   EXPECT_GE(result.mean_iou_after, 0.97);
   for (double iou : result.iou_after) EXPECT_GE(iou, 0.93);
@@ -159,15 +159,15 @@ TEST(FitHairTest, BuildPcaOverFitsAndRefusesForeignTopology) {
   options.out = (dir / "pca").string();
   options.template_mesh = (dir / "hair.obj").string();
   options.components = 32;
-  const HairPca pca = stages::BuildPca::Run(options);
+  const geom::HairPca pca = stages::BuildPca::Run(options);
   EXPECT_EQ(pca.NumComponents(), 32);
   EXPECT_EQ(pca.num_valid_components, 2);  // the four fits span a plane around their mean
-  const HairPca back = ReadHairPca(options.out);
+  const geom::HairPca back = geom::ReadHairPca(options.out);
   EXPECT_EQ(back.subjects, (std::vector<std::string>{"s0", "s1", "s2", "s3"}));
   EXPECT_TRUE(fs::exists(dir / "pca" / "explained_variance.png"));
   EXPECT_TRUE(fs::exists(dir / "pca" / "modes.png"));
   // A fit with another topology is refused, naming its file.
-  WriteMesh((dir / "fits" / "odd.ply").string(), MakeSphereCap(0.27, 1.75, 9, 28));
+  WriteMesh((dir / "fits" / "odd.ply").string(), geom::MakeSphereCap(0.27, 1.75, 9, 28));
   try {
     stages::BuildPca::Run(options);
     FAIL() << "foreign topology accepted";

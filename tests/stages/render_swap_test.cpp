@@ -102,9 +102,9 @@ TEST_F(AppTest, RenderWritesEveryOutputWithTheRightSizesAndRanges) {
                           "hair_mesh.obj", "face_mesh.obj", "turntable/frame_0002.png"}) {
       EXPECT_TRUE(fs::exists(s / f)) << f;
     }
-    const GaussianCloud all = ReadGaussianPly((s / "gaussians_all.ply").string());
-    const GaussianCloud hair = ReadGaussianPly((s / "gaussians_hair.ply").string());
-    const GaussianCloud face = ReadGaussianPly((s / "gaussians_face.ply").string());
+    const splat::GaussianCloud all = splat::ReadGaussianPly((s / "gaussians_all.ply").string());
+    const splat::GaussianCloud hair = splat::ReadGaussianPly((s / "gaussians_hair.ply").string());
+    const splat::GaussianCloud face = splat::ReadGaussianPly((s / "gaussians_face.ply").string());
     EXPECT_EQ(all.size(), hair.size() + face.size());
     const TriMesh hair_mesh = ReadMesh((s / "hair_mesh.obj").string());
     EXPECT_EQ(TopologyHash(hair_mesh), TopologyHash(test::TestHairTemplate()));
@@ -138,7 +138,7 @@ TEST_F(AppTest, ExportedPlyRendersBackToTheSameImage) {
   stages::RenderOptions o = Render(dir.path(), "3", "30");
   o.ply = true;
   stages::Render::Run(o);
-  const GaussianCloud cloud = ReadGaussianPly((dir.path() / "seed0003/gaussians_all.ply").string());
+  const splat::GaussianCloud cloud = splat::ReadGaussianPly((dir.path() / "seed0003/gaussians_all.ply").string());
   const int64_t n = static_cast<int64_t>(cloud.size());
   auto t = [&](const std::vector<float>& v, std::vector<int64_t> shape) {
     return torch::from_blob(const_cast<float*>(v.data()), shape, torch::kFloat32).clone();
@@ -149,9 +149,9 @@ TEST_F(AppTest, ExportedPlyRendersBackToTheSameImage) {
     for (int c = 0; c < 4; ++c) w2c[0][r][c] = cam.world_from_cam(r, c);
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) k[0][r][c] = cam.k_norm(r, c);
-  RasterSettings settings;
+  splat::RasterSettings settings;
   settings.width = settings.height = 40;
-  auto r = RenderGaussians(t(cloud.means, {1, n, 3}), t(cloud.quats, {1, n, 4}),
+  auto r = splat::RenderGaussians(t(cloud.means, {1, n, 3}), t(cloud.quats, {1, n, 4}),
                            t(cloud.scales, {1, n, 3}), t(cloud.opacities, {1, n}),
                            t(cloud.rgb, {1, n, 3}), w2c, k, torch::ones({1, 3}), settings);
   const Image rendered = ReadImage((dir.path() / "seed0003/yaw+030_rgb.png").string());
@@ -189,12 +189,12 @@ TEST_F(AppTest, SwapWithTheSameSeedEqualsRenderAndCfgChangesOnlyTheHair) {
   auto [w_hair, w_face] = renderer.MapSeeds({7}, 0.7);
   auto out0 = renderer.Synthesize(w_hair, w_face, 0.0);
   auto out1 = renderer.Synthesize(w_hair, w_face, 1.0);
-  const GaussianCloud f0 = renderer.ExportGaussians(out0, 0, "face");
-  const GaussianCloud f1 = renderer.ExportGaussians(out1, 0, "face");
+  const splat::GaussianCloud f0 = renderer.ExportGaussians(out0, 0, "face");
+  const splat::GaussianCloud f1 = renderer.ExportGaussians(out1, 0, "face");
   EXPECT_EQ(f0.means, f1.means);
   EXPECT_EQ(f0.rgb, f1.rgb);
-  const GaussianCloud h0 = renderer.ExportGaussians(out0, 0, "hair");
-  const GaussianCloud h1 = renderer.ExportGaussians(out1, 0, "hair");
+  const splat::GaussianCloud h0 = renderer.ExportGaussians(out0, 0, "hair");
+  const splat::GaussianCloud h1 = renderer.ExportGaussians(out1, 0, "hair");
   double diff = 0;
   for (size_t i = 0; i < h0.rgb.size(); ++i) diff += std::abs(h0.rgb[i] - h1.rgb[i]);
   for (size_t i = 0; i < h0.means.size(); ++i) diff += std::abs(h0.means[i] - h1.means[i]);

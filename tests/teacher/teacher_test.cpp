@@ -20,7 +20,7 @@ namespace {
 template <typename Pred>
 uint32_t FindSeed(uint32_t start, Pred pred) {
   for (uint32_t s = start; s < start + 2000; ++s) {
-    if (pred(StyleFromLatent(LatentFromSeed(s)))) return s;
+    if (pred(teacher::StyleFromLatent(LatentFromSeed(s)))) return s;
   }
   ADD_FAILURE() << "no seed with the requested style";
   return start;
@@ -36,18 +36,18 @@ double Fraction(const LabelImage& seg, int label) {
 }
 
 TEST(TeacherStyle, IsAFunctionOfTheLatent) {
-  const TeacherStyle a = StyleFromLatent(LatentFromSeed(5));
-  const TeacherStyle b = StyleFromLatent(LatentFromSeed(5));
+  const teacher::TeacherStyle a = teacher::StyleFromLatent(LatentFromSeed(5));
+  const teacher::TeacherStyle b = teacher::StyleFromLatent(LatentFromSeed(5));
   EXPECT_EQ(Json(a).dump(), Json(b).dump());
-  const TeacherStyle c = StyleFromLatent(LatentFromSeed(6));
+  const teacher::TeacherStyle c = teacher::StyleFromLatent(LatentFromSeed(6));
   EXPECT_NE(Json(a).dump(), Json(c).dump());
-  EXPECT_THROW(StyleFromLatent(std::vector<double>(10, 0.0)), Error);
+  EXPECT_THROW(teacher::StyleFromLatent(std::vector<double>(10, 0.0)), Error);
 }
 
 TEST(TeacherStyle, StylesCoverTheRanges) {
   int buzz = 0, long_hair = 0, curly = 0, fringe = 0, pony = 0;
   for (uint32_t s = 0; s < 2000; ++s) {
-    const TeacherStyle st = StyleFromLatent(LatentFromSeed(s));
+    const teacher::TeacherStyle st = teacher::StyleFromLatent(LatentFromSeed(s));
     ASSERT_GE(st.hair_length, 0.0);
     ASSERT_LE(st.hair_length, 1.0);
     ASSERT_GE(st.hair_end_y, -0.5 - 1e-9);
@@ -66,7 +66,7 @@ TEST(TeacherStyle, StylesCoverTheRanges) {
 }
 
 TEST(TeacherStyle, HairLengthCorrelatesWithTheFaceOver10000Seeds) {
-  const HairFaceCorrelation c = MeasureHairFaceCorrelation(0, 10000);
+  const teacher::HairFaceCorrelation c = teacher::MeasureHairFaceCorrelation(0, 10000);
   EXPECT_EQ(c.count, 10000);
   // The masculinity factor shortens the hair and widens the jaw / strengthens the brow.
   EXPECT_LT(c.length_vs_masculinity, -0.6);
@@ -75,34 +75,34 @@ TEST(TeacherStyle, HairLengthCorrelatesWithTheFaceOver10000Seeds) {
   // A feature the factor does not drive stays uncorrelated (the measurement can tell them apart).
   std::vector<double> length, nose;
   for (uint32_t s = 0; s < 10000; ++s) {
-    const TeacherStyle st = StyleFromLatent(LatentFromSeed(s));
+    const teacher::TeacherStyle st = teacher::StyleFromLatent(LatentFromSeed(s));
     length.push_back(st.hair_length);
     nose.push_back(st.nose_width);
   }
-  EXPECT_LT(std::fabs(PearsonCorrelation(length, nose)), 0.05);
+  EXPECT_LT(std::fabs(teacher::PearsonCorrelation(length, nose)), 0.05);
 }
 
 TEST(TeacherRender, SameSeedSameCameraSameBytesForAnyThreadCount) {
-  const ProceduralTeacher teacher(LatentFromSeed(3));
+  const teacher::ProceduralTeacher teacher(LatentFromSeed(3));
   const Camera cam = OrbitCamera(30.0, -10.0);
   const int threads = omp_get_max_threads();
   omp_set_num_threads(1);
-  const TeacherRender a = teacher.Render(cam, 48, 48);
+  const teacher::TeacherRender a = teacher.Render(cam, 48, 48);
   omp_set_num_threads(std::max(2, threads));
-  const TeacherRender b = ProceduralTeacher(LatentFromSeed(3)).Render(cam, 48, 48);
+  const teacher::TeacherRender b = teacher::ProceduralTeacher(LatentFromSeed(3)).Render(cam, 48, 48);
   omp_set_num_threads(threads);
   EXPECT_EQ(a.rgb.data, b.rgb.data);
   EXPECT_EQ(a.mask.data, b.mask.data);
   EXPECT_EQ(a.seg.data, b.seg.data);
-  const TeacherRender c = ProceduralTeacher(LatentFromSeed(4)).Render(cam, 48, 48);
+  const teacher::TeacherRender c = teacher::ProceduralTeacher(LatentFromSeed(4)).Render(cam, 48, 48);
   EXPECT_NE(a.rgb.data, c.rgb.data);
 }
 
 TEST(TeacherRender, LabelsAreConsistentWithTheMask) {
-  const ProceduralTeacher teacher(
-      LatentFromSeed(FindSeed(0, [](const TeacherStyle& s) { return s.hair_end_y < -0.25; })));
+  const teacher::ProceduralTeacher teacher(
+      LatentFromSeed(FindSeed(0, [](const teacher::TeacherStyle& s) { return s.hair_end_y < -0.25; })));
   for (double yaw : {0.0, 100.0, -150.0}) {
-    const TeacherRender r = teacher.Render(OrbitCamera(yaw, 15.0), 64, 64);
+    const teacher::TeacherRender r = teacher.Render(OrbitCamera(yaw, 15.0), 64, 64);
     ASSERT_EQ(r.rgb.channels, 3);
     int face = 0, hair = 0, partial = 0;
     for (int i = 0; i < 64; ++i) {
@@ -123,46 +123,46 @@ TEST(TeacherRender, LabelsAreConsistentWithTheMask) {
     EXPECT_GT(partial, 10) << "antialiased edges at yaw " << yaw;
   }
   // Without antialiasing the mask is binary.
-  TeacherRenderSettings hard;
+  teacher::TeacherRenderSettings hard;
   hard.antialias = false;
-  const TeacherRender r = teacher.Render(OrbitCamera(0, 0), 32, 32, hard);
+  const teacher::TeacherRender r = teacher.Render(OrbitCamera(0, 0), 32, 32, hard);
   for (uint8_t m : r.mask.data) EXPECT_TRUE(m == 0 || m == 255);
 }
 
 TEST(TeacherRender, LongHairCoversTheBackOfTheHead) {
   const uint32_t seed = FindSeed(
-      0, [](const TeacherStyle& s) { return s.hair_end_y < -0.35 && !s.ponytail && !s.bun; });
-  const ProceduralTeacher teacher(LatentFromSeed(seed));
-  const TeacherRender back = teacher.Render(OrbitCamera(180.0, 0.0), 64, 64);
+      0, [](const teacher::TeacherStyle& s) { return s.hair_end_y < -0.35 && !s.ponytail && !s.bun; });
+  const teacher::ProceduralTeacher teacher(LatentFromSeed(seed));
+  const teacher::TeacherRender back = teacher.Render(OrbitCamera(180.0, 0.0), 64, 64);
   EXPECT_GT(Fraction(back.seg, 2), 0.8) << "seed " << seed;
   EXPECT_EQ(back.seg.at(32, 32), 2);
   EXPECT_EQ(back.seg.at(50, 32), 2);  // below the head centre: hair hanging down
-  const TeacherRender front = teacher.Render(OrbitCamera(0.0, 0.0), 64, 64);
+  const teacher::TeacherRender front = teacher.Render(OrbitCamera(0.0, 0.0), 64, 64);
   EXPECT_EQ(front.seg.at(34, 32), 1);  // the face is open
   EXPECT_GT(Fraction(front.seg, 2), 0.15);
   EXPECT_LT(Fraction(front.seg, 2), 0.7);
 }
 
 TEST(TeacherRender, ShortHairStillCoversTheBackOfTheSkull) {
-  const uint32_t seed = FindSeed(0, [](const TeacherStyle& s) { return s.hair_length < 0.1; });
-  const ProceduralTeacher teacher(LatentFromSeed(seed));
-  const TeacherRender back = teacher.Render(OrbitCamera(180.0, 0.0), 64, 64);
+  const uint32_t seed = FindSeed(0, [](const teacher::TeacherStyle& s) { return s.hair_length < 0.1; });
+  const teacher::ProceduralTeacher teacher(LatentFromSeed(seed));
+  const teacher::TeacherRender back = teacher.Render(OrbitCamera(180.0, 0.0), 64, 64);
   EXPECT_EQ(back.seg.at(20, 32), 2);  // crown and back of the skull
   EXPECT_EQ(back.seg.at(60, 32), 1);  // neck
   EXPECT_GT(Fraction(back.seg, 2), 0.3);
 }
 
 TEST(TeacherRender, HeadSitsWhereTheAnatomySays) {
-  const ProceduralTeacher teacher(
-      LatentFromSeed(FindSeed(0, [](const TeacherStyle& s) { return s.hair_length < 0.1; })));
+  const teacher::ProceduralTeacher teacher(
+      LatentFromSeed(FindSeed(0, [](const teacher::TeacherStyle& s) { return s.hair_length < 0.1; })));
   // Points inside and outside the mean head (base/anatomy.h).
   EXPECT_LT(teacher.HeadDistance(Eigen::Vector3d(0, 0.05, 0)), 0.0);
   EXPECT_LT(teacher.HeadDistance(Eigen::Vector3d(0, -0.065, 0.29)), 0.0);  // nose tip
   EXPECT_GT(teacher.HeadDistance(Eigen::Vector3d(0, 0.05, 0.4)), 0.0);
   EXPECT_NEAR(teacher.HeadDistance(Eigen::Vector3d(0, 0.295, -0.025)), 0.0, 0.02);  // crown
   EXPECT_NEAR(teacher.HeadDistance(Eigen::Vector3d(0, -0.25, 0.17)), 0.0, 0.02);    // chin
-  EXPECT_EQ(teacher.MaterialAt(Eigen::Vector3d(0.083, 0.035, 0.222)), kMatEye);
-  EXPECT_EQ(teacher.MaterialAt(Eigen::Vector3d(0.0, 0.32, -0.02)), kMatHair);
+  EXPECT_EQ(teacher.MaterialAt(Eigen::Vector3d(0.083, 0.035, 0.222)), teacher::kMatEye);
+  EXPECT_EQ(teacher.MaterialAt(Eigen::Vector3d(0.0, 0.32, -0.02)), teacher::kMatHair);
   // The hair never covers the face: the distance without hair equals the total in front.
   EXPECT_DOUBLE_EQ(teacher.Distance(Eigen::Vector3d(0, -0.05, 0.35)),
                    teacher.HeadDistance(Eigen::Vector3d(0, -0.05, 0.35)));
@@ -180,7 +180,7 @@ TEST(MarchingTetrahedra, SphereIsClosedOrientedAndOnTheSurface) {
       }
     }
   }
-  const TriMesh mesh = MarchingTetrahedra(values, n, Eigen::Vector3d::Constant(-0.5), h);
+  const TriMesh mesh = teacher::MarchingTetrahedra(values, n, Eigen::Vector3d::Constant(-0.5), h);
   const MeshTopology topo = AnalyseTopology(mesh);
   EXPECT_EQ(topo.num_components, 1);
   EXPECT_EQ(topo.num_boundary_loops, 0);
@@ -196,11 +196,11 @@ TEST(MarchingTetrahedra, SphereIsClosedOrientedAndOnTheSurface) {
     volume += a.dot(b.cross(c)) / 6.0;
   }
   EXPECT_NEAR(volume, 4.0 / 3.0 * kPi * r * r * r, 0.03 * 4.0 / 3.0 * kPi * r * r * r);
-  EXPECT_THROW(MarchingTetrahedra(values, n + 1, Eigen::Vector3d::Zero(), h), Error);
+  EXPECT_THROW(teacher::MarchingTetrahedra(values, n + 1, Eigen::Vector3d::Zero(), h), Error);
 }
 
 TEST(TeacherMesh, HeadMeshIsClosedAndLiesOnTheHeadSurface) {
-  const ProceduralTeacher teacher(LatentFromSeed(7));
+  const teacher::ProceduralTeacher teacher(LatentFromSeed(7));
   const TriMesh mesh = teacher.HeadMesh(48);
   const MeshTopology topo = AnalyseTopology(mesh);
   EXPECT_EQ(topo.num_boundary_loops, 0);

@@ -22,11 +22,11 @@ namespace an = gh::anatomy;
 
 // Built once per test binary (each takes seconds).
 const TriMesh& Face() {
-  static const TriMesh mesh = MakeFaceTemplate();
+  static const TriMesh mesh = templates::MakeFaceTemplate();
   return mesh;
 }
 const TriMesh& Hair() {
-  static const TriMesh mesh = MakeHairTemplate();
+  static const TriMesh mesh = templates::MakeHairTemplate();
   return mesh;
 }
 
@@ -41,12 +41,12 @@ void ExpectValidTemplate(const TriMesh& mesh) {
   EXPECT_GE(mesh.uvs.minCoeff(), 0.0);
   EXPECT_LE(mesh.uvs.maxCoeff(), 1.0);
   EXPECT_EQ(mesh.face_uvs.rows(), mesh.faces.rows());
-  UvDistortion uv = MeasureUvDistortion(mesh);
+  templates::UvDistortion uv = templates::MeasureUvDistortion(mesh);
   EXPECT_EQ(uv.num_flipped_faces, 0);
-  EXPECT_EQ(CountUvOverlaps(mesh, 1024), 0);
+  EXPECT_EQ(templates::CountUvOverlaps(mesh, 1024), 0);
   // Texel density roughly uniform: 90% of the surface within a factor 3 band.
   EXPECT_LT(uv.area_ratio_spread, 3.0);
-  TexelMap map = BuildTexelMap(mesh, 256);
+  templates::TexelMap map = templates::BuildTexelMap(mesh, 256);
   EXPECT_GT(map.NumCovered(), 0.3 * 256 * 256);
   EXPECT_TRUE(mesh.vertices.allFinite());
   EXPECT_LE(mesh.vertices.cwiseAbs().maxCoeff(), 0.5 + 1e-12);
@@ -113,7 +113,7 @@ TEST(HairTemplate, IsAManifoldDiscOutsideTheScalp) {
   }
   EXPECT_GT(min_clearance, 1.0 * mm);
   // The curtain reaches down the back; the front border is the hairline.
-  EXPECT_NEAR(hair.vertices.col(1).minCoeff(), kHairCurtainBottomY, 3 * mm);
+  EXPECT_NEAR(hair.vertices.col(1).minCoeff(), templates::kHairCurtainBottomY, 3 * mm);
   double front_y = 1.0;
   for (int v = 0; v < hair.NumVertices(); ++v) {
     if (std::abs(hair.vertices(v, 0)) < 0.03 && hair.vertices(v, 2) > 0.1)
@@ -123,7 +123,7 @@ TEST(HairTemplate, IsAManifoldDiscOutsideTheScalp) {
 }
 
 TEST(HairTemplate, IsDeterministic) {
-  TriMesh again = MakeHairTemplate();
+  TriMesh again = templates::MakeHairTemplate();
   EXPECT_EQ(TopologyHash(again), TopologyHash(Hair()));
   EXPECT_TRUE(again.vertices == Hair().vertices);
   EXPECT_TRUE(again.uvs == Hair().uvs);
@@ -144,10 +144,10 @@ TriMesh UnitSquare() {
 TEST(TexelMap, FullSquareCoversEveryTexelAtItsCentre) {
   TriMesh square = UnitSquare();
   const int t = 16;
-  TexelMap map = BuildTexelMap(square, t);
+  templates::TexelMap map = templates::BuildTexelMap(square, t);
   ASSERT_EQ(map.resolution, t);
   EXPECT_EQ(map.NumCovered(), t * t);
-  Eigen::MatrixX3d points = TexelPoints(square, map);
+  Eigen::MatrixX3d points = templates::TexelPoints(square, map);
   ASSERT_EQ(points.rows(), t * t);
   for (int r = 0; r < t; ++r) {
     for (int c = 0; c < t; ++c) {
@@ -164,7 +164,7 @@ TEST(TexelMap, HalfSquareKeepsOnlyFullyCoveredTexels) {
   half.faces.conservativeResize(1, 3);  // the triangle below the diagonal u = v
   half.face_uvs.conservativeResize(1, 3);
   const int t = 32;
-  TexelMap map = BuildTexelMap(half, t);
+  templates::TexelMap map = templates::BuildTexelMap(half, t);
   for (int r = 0; r < t; ++r) {
     for (int c = 0; c < t; ++c) {
       float cov = map.coverage[r * t + c];
@@ -183,8 +183,8 @@ TEST(TexelMap, HalfSquareKeepsOnlyFullyCoveredTexels) {
 TEST(TexelMap, PointsLieOnTheTemplateAtTheirTexelUv) {
   const TriMesh& m = Face();
   const int t = 64;
-  TexelMap map = BuildTexelMap(m, t);
-  Eigen::MatrixX3d points = TexelPoints(m, map);
+  templates::TexelMap map = templates::BuildTexelMap(m, t);
+  Eigen::MatrixX3d points = templates::TexelPoints(m, map);
   ASSERT_EQ(points.rows(), map.NumCovered());
   Eigen::MatrixX3d normals = FaceNormals(m);
   int row = 0;
@@ -208,12 +208,12 @@ TEST(TexelMap, PointsLieOnTheTemplateAtTheirTexelUv) {
 
 TEST(TexelMap, PointsFollowTheVerticesOfADeformedMesh) {
   const TriMesh& m = Hair();
-  TexelMap map = BuildTexelMap(m, 32);
+  templates::TexelMap map = templates::BuildTexelMap(m, 32);
   TriMesh moved = m;
   Eigen::RowVector3d shift(0.1, -0.2, 0.3);
   moved.vertices.rowwise() += shift;
   moved.vertices.col(0) *= 2.0;
-  Eigen::MatrixX3d before = TexelPoints(m, map), after = TexelPoints(moved, map);
+  Eigen::MatrixX3d before = templates::TexelPoints(m, map), after = templates::TexelPoints(moved, map);
   ASSERT_EQ(before.rows(), after.rows());
   for (int i = 0; i < before.rows(); ++i) {
     EXPECT_NEAR(after(i, 0), 2.0 * (before(i, 0) + 0.1), 1e-6);
@@ -226,36 +226,36 @@ TEST(TexelMap, RejectsBadInput) {
   TriMesh no_uvs = UnitSquare();
   no_uvs.uvs.resize(0, 2);
   no_uvs.face_uvs.resize(0, 3);
-  EXPECT_THROW(BuildTexelMap(no_uvs, 8), Error);
-  EXPECT_THROW(BuildTexelMap(UnitSquare(), 0), Error);
-  TexelMap map = BuildTexelMap(UnitSquare(), 8);
+  EXPECT_THROW(templates::BuildTexelMap(no_uvs, 8), Error);
+  EXPECT_THROW(templates::BuildTexelMap(UnitSquare(), 0), Error);
+  templates::TexelMap map = templates::BuildTexelMap(UnitSquare(), 8);
   TriMesh one_face = UnitSquare();
   one_face.faces.conservativeResize(1, 3);
-  EXPECT_THROW(TexelPoints(one_face, map), Error);
+  EXPECT_THROW(templates::TexelPoints(one_face, map), Error);
 }
 
 TEST(UvLayout, DistortionAndOverlapMeasures) {
   TriMesh square = UnitSquare();
-  UvDistortion d = MeasureUvDistortion(square);
+  templates::UvDistortion d = templates::MeasureUvDistortion(square);
   EXPECT_NEAR(d.area_ratio_p5, 1.0, 1e-12);
   EXPECT_NEAR(d.area_ratio_p95, 1.0, 1e-12);
   EXPECT_NEAR(d.angle_error_mean_deg, 0.0, 1e-9);
   EXPECT_EQ(d.num_flipped_faces, 0);
-  EXPECT_EQ(CountUvOverlaps(square, 64), 0);
+  EXPECT_EQ(templates::CountUvOverlaps(square, 64), 0);
   // Squash one triangle's UVs to half its area (a third of the UV area for half the surface),
   // then fold one over the other.
   TriMesh squashed = square;
   squashed.uvs.conservativeResize(5, 2);
   squashed.uvs.row(4) << 1.0, 0.5;
   squashed.face_uvs.row(0) << 0, 1, 4;
-  d = MeasureUvDistortion(squashed);
+  d = templates::MeasureUvDistortion(squashed);
   EXPECT_GT(d.angle_error_mean_deg, 1.0);
-  EXPECT_NEAR(RegionDensityRatio(squashed, {true, false}), 2.0 / 3.0, 1e-12);
-  EXPECT_NEAR(RegionDensityRatio(squashed, {false, true}), 4.0 / 3.0, 1e-12);
-  EXPECT_NEAR(RegionDensityRatio(square, {true, false}), 1.0, 1e-12);
+  EXPECT_NEAR(templates::RegionDensityRatio(squashed, {true, false}), 2.0 / 3.0, 1e-12);
+  EXPECT_NEAR(templates::RegionDensityRatio(squashed, {false, true}), 4.0 / 3.0, 1e-12);
+  EXPECT_NEAR(templates::RegionDensityRatio(square, {true, false}), 1.0, 1e-12);
   TriMesh folded = square;
   folded.face_uvs.row(1) << 0, 1, 2;  // the same UV triangle twice
-  EXPECT_GT(CountUvOverlaps(folded, 64), 100);
+  EXPECT_GT(templates::CountUvOverlaps(folded, 64), 100);
 }
 
 }  // namespace

@@ -36,7 +36,7 @@ inline fs::path TrainTinyGenerator(const fs::path& root) {
   const TriMesh face = TestFaceTemplate();
   const TriMesh hair = Ellipsoid({0.0, 0.03, -0.02}, {0.215, 0.29, 0.265}, 24, 8, 0.4);
   WriteTestTemplates(root / "templates", face, hair);
-  WriteHairPca((root / "pca").string(), TestHairPca(hair));
+  geom::WriteHairPca((root / "pca").string(), TestHairPca(hair));
   stages::TeacherOptions t;
   t.out = (root / "data").string();
   t.subjects = 2;
@@ -79,9 +79,9 @@ template <typename F>
 void EditPlys(const Json& head, const fs::path& page_dir, F f) {
   for (const char* part : {"all", "face", "hair"}) {
     const std::string path = (page_dir / head[part].get<std::string>()).string();
-    GaussianCloud cloud = ReadGaussianPly(path);
+    splat::GaussianCloud cloud = splat::ReadGaussianPly(path);
     f(cloud);
-    WriteGaussianPly(path, cloud);
+    splat::WriteGaussianPly(path, cloud);
   }
 }
 

@@ -114,14 +114,14 @@ void ViewerTest::Prepare() {
   // Controls: the same head made wrong in ways a viewer or an exporter could get it wrong.
   const fs::path render = *root_ / "render";
   test::MakeVariant(render, *root_ / "wrong_scale", [](Json& m, const fs::path& page) {
-    test::EditPlys(m["heads"][0], page, [](GaussianCloud& c) {
+    test::EditPlys(m["heads"][0], page, [](splat::GaussianCloud& c) {
       for (float& s : c.scales) s *= 2.0f;
     });
   });
   test::MakeVariant(render, *root_ / "wrong_colour", [](Json& m, const fs::path& page) {
     // f_dc holding the colour itself rather than its SH coefficient.
-    test::EditPlys(m["heads"][0], page, [](GaussianCloud& c) {
-      for (float& v : c.rgb) v = static_cast<float>(0.5 + kShC0 * v);
+    test::EditPlys(m["heads"][0], page, [](splat::GaussianCloud& c) {
+      for (float& v : c.rgb) v = static_cast<float>(0.5 + splat::kShC0 * v);
     });
   });
   test::MakeVariant(render, *root_ / "wrong_fov", [](Json& m, const fs::path&) {
@@ -196,10 +196,10 @@ TEST_F(ViewerTest, PagesLoadWithoutConsoleErrorsOrNetworkAndSayHowManyGaussians)
   }
   const Json& home = Shot("render", "home");
   EXPECT_EQ(home["state"], "ready");
-  const GaussianCloud face =
-      ReadGaussianPly((*root_ / "render/seed0000/gaussians_face.ply").string());
-  const GaussianCloud hair =
-      ReadGaussianPly((*root_ / "render/seed0000/gaussians_hair.ply").string());
+  const splat::GaussianCloud face =
+      splat::ReadGaussianPly((*root_ / "render/seed0000/gaussians_face.ply").string());
+  const splat::GaussianCloud hair =
+      splat::ReadGaussianPly((*root_ / "render/seed0000/gaussians_hair.ply").string());
   EXPECT_EQ(home["shown"]["face"].get<size_t>(), face.size());
   EXPECT_EQ(home["shown"]["hair"].get<size_t>(), hair.size());
   const std::string text = home["count_text"];

@@ -31,7 +31,7 @@ __global__ void ProjectForwardKernel(SplatShape shape, const T* __restrict__ mea
   DevProjection<T> p;
   const bool finite =
       AllFinite(mean, 3) && AllFinite(quat, 4) && AllFinite(scale, 3) && isfinite(opacity);
-  if (finite && opacity >= T(kSplatMinAlpha)) {
+  if (finite && opacity >= T(splat::kSplatMinAlpha)) {
     const DevCamera<T> cam = LoadCamera(world_from_cam + 16 * b, k_norm + 9 * b, width, height);
     if (ProjectCore(cam, mean, quat, scale, T(shape.near_plane), T(shape.far_plane), T(shape.eps2d),
                     &p) &&

@@ -110,8 +110,8 @@ __global__ void __launch_bounds__(kBlockPixels)
       const T sigma = Sigma(s, dx, dy);
       const T e = ExpNeg(sigma);
       const T raw = s.opacity * e;
-      const T alpha = Min(T(kSplatMaxAlpha), raw);
-      const bool valid = k <= last && sigma >= T(0) && alpha >= T(kSplatMinAlpha);
+      const T alpha = Min(T(splat::kSplatMaxAlpha), raw);
+      const bool valid = k <= last && sigma >= T(0) && alpha >= T(splat::kSplatMinAlpha);
       if (!__any_sync(kFullMask, valid)) continue;
       T g_mean_x = 0, g_mean_y = 0, g_ca = 0, g_cb = 0, g_cc = 0, g_op = 0, g_depth = 0;
       T g_f[MAXC];
@@ -125,7 +125,7 @@ __global__ void __launch_bounds__(kBlockPixels)
         const T inv = T(1) / (T(1) - alpha);
         const T before = trans * inv;  // transmittance in front of this Gaussian
         const T g_alpha_p = before * f_dot_g - behind * inv + g_a * t_final * inv;
-        if (raw <= T(kSplatMaxAlpha)) {  // no gradient through the 0.99 clamp
+        if (raw <= T(splat::kSplatMaxAlpha)) {  // no gradient through the 0.99 clamp
           const T g_sigma = -g_alpha_p * alpha;
           g_mean_x = g_sigma * (s.conic_a * dx + s.conic_b * dy);
           g_mean_y = g_sigma * (s.conic_b * dx + s.conic_c * dy);

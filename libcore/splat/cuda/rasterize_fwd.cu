@@ -43,10 +43,10 @@ __global__ void __launch_bounds__(kBlockPixels)
       const T dx = s.mean_x - px, dy = s.mean_y - py;
       const T sigma = Sigma(s, dx, dy);
       if (sigma < T(0)) continue;
-      const T alpha = Min(T(kSplatMaxAlpha), s.opacity * ExpNeg(sigma));
-      if (alpha < T(kSplatMinAlpha)) continue;
+      const T alpha = Min(T(splat::kSplatMaxAlpha), s.opacity * ExpNeg(sigma));
+      if (alpha < T(splat::kSplatMinAlpha)) continue;
       const T next = trans * (T(1) - alpha);
-      if (next <= T(kSplatMinTransmittance)) {
+      if (next <= T(splat::kSplatMinTransmittance)) {
         done = true;
         break;
       }
