@@ -116,8 +116,8 @@ Row Measure(int64_t count, int resolution, int64_t batch, int threads, double se
   for (int rep = -1; rep < 3 || budget.Elapsed().first < seconds; ++rep) {  // rep -1: warm-up
     const Clock forward;
     const gh::splat::RenderOutput out =
-        gh::splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
-                            s.k_norm, s.background, s.settings);
+        gh::splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features,
+                                   s.world_from_cam, s.k_norm, s.background, s.settings);
     const auto [f_wall, f_cpu] = forward.Elapsed();
     const torch::Tensor loss = (out.features * weights).sum() + out.alpha.sum();
     const Clock backward;
@@ -150,8 +150,8 @@ Row MeasureCuda(int64_t count, int resolution, int64_t batch, double seconds) {
     torch::cuda::synchronize();
     const Clock forward;
     const gh::splat::RenderOutput out =
-        gh::splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
-                            s.k_norm, s.background, s.settings);
+        gh::splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features,
+                                   s.world_from_cam, s.k_norm, s.background, s.settings);
     const torch::Tensor loss = (out.features * weights).sum() + out.alpha.sum();
     torch::cuda::synchronize();
     const double f_wall = forward.Elapsed().first;

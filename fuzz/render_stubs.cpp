@@ -16,14 +16,16 @@ namespace {
 }
 }  // namespace
 
-splat::RenderOutput splat::RenderGaussians(const torch::Tensor&, const torch::Tensor&, const torch::Tensor&,
-                             const torch::Tensor&, const torch::Tensor&, const torch::Tensor&,
-                             const torch::Tensor&, const torch::Tensor&, const splat::RasterSettings&) {
+splat::RenderOutput splat::RenderGaussians(const torch::Tensor&, const torch::Tensor&,
+                                           const torch::Tensor&, const torch::Tensor&,
+                                           const torch::Tensor&, const torch::Tensor&,
+                                           const torch::Tensor&, const torch::Tensor&,
+                                           const splat::RasterSettings&) {
   RendererCalled("RenderGaussians");
 }
 
 torch::Tensor geom::RenderMeshLabels(const std::vector<geom::LabelMesh>&, const torch::Tensor&,
-                               const torch::Tensor&, int, int) {
+                                     const torch::Tensor&, int, int) {
   RendererCalled("RenderMeshLabels");
 }
 

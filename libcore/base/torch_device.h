@@ -24,11 +24,13 @@ constexpr bool kBuiltWithCuda =
 // ("RenderGaussians: 'means'").
 inline void RequireKernelDevice(const torch::Device& device, const std::string& what) {
   if (device.is_cuda() && !kBuiltWithCuda) {
-    throw Error(what + " is a CUDA tensor but this build has no CUDA kernels (configure with a "
-                       "CUDA LibTorch and nvcc, GH_CUDA=ON), or use the CPU");
+    throw Error(what +
+                " is a CUDA tensor but this build has no CUDA kernels (configure with a "
+                "CUDA LibTorch and nvcc, GH_CUDA=ON), or use the CPU");
   }
   if (!device.is_cpu() && !device.is_cuda()) {
-    throw Error(what + " is on " + device.str() + "; the kernels run on the CPU or on CUDA devices");
+    throw Error(what + " is on " + device.str() +
+                "; the kernels run on the CPU or on CUDA devices");
   }
 }
 

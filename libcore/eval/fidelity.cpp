@@ -61,8 +61,8 @@ teacher::TeacherRender MeanRender(const std::vector<teacher::TeacherRender>& ren
   const teacher::TeacherRender& first = renders.front();
   const size_t pixels = first.seg.data.size();
   teacher::TeacherRender mean{Image(first.rgb.width, first.rgb.height, 3, 0.0f),
-                     LabelImage(first.seg.width, first.seg.height),
-                     LabelImage(first.seg.width, first.seg.height)};
+                              LabelImage(first.seg.width, first.seg.height),
+                              LabelImage(first.seg.width, first.seg.height)};
   std::vector<double> rgb(pixels * 3, 0.0), cover(pixels, 0.0);
   std::vector<int> votes(pixels * 3, 0);
   for (const teacher::TeacherRender& r : renders) {
@@ -89,7 +89,8 @@ std::vector<LabelImage> MeshLabels(HeadRenderer& renderer, const model::Generato
   for (const Camera& cam : cameras) {
     const torch::Tensor labels =
         model::RenderHeadMeshLabels(renderer.generator(), out.hair_vertices.to(torch::kCPU),
-                                    geom::WorldFromCamTensor({cam}), geom::KNormTensor({cam}), res)[0]
+                                    geom::WorldFromCamTensor({cam}), geom::KNormTensor({cam}),
+                                    res)[0]
             .contiguous();
     LabelImage seg(res, res);
     const float* l = labels.data_ptr<float>();
@@ -144,7 +145,8 @@ void FidelityAccumulator::Add(const HeadView& v, const LabelImage& mesh_labels,
   ++views_;
 }
 
-void FidelityAccumulator::AddBaseline(const teacher::TeacherRender& b, const teacher::TeacherRender& t) {
+void FidelityAccumulator::AddBaseline(const teacher::TeacherRender& b,
+                                      const teacher::TeacherRender& t) {
   base_psnr_ += Psnr(b.rgb, t.rgb);
   base_iou_ += MaskIou(b.mask, t.mask);
   base_miou_ += FaceHairMiou(b.seg, t.seg);

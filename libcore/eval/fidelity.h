@@ -20,7 +20,8 @@ class FidelityAccumulator {
  public:
   // One view: the student's render, the label render of the meshes under its Gaussians (face
   // template 1, hair mesh 2; empty for none) and the teacher's render of the same z and camera.
-  void Add(const HeadView& student, const LabelImage& mesh_labels, const teacher::TeacherRender& teacher);
+  void Add(const HeadView& student, const LabelImage& mesh_labels,
+           const teacher::TeacherRender& teacher);
   // What a baseline drew at that view (e.g. the mean teacher image of other subjects there).
   void AddBaseline(const teacher::TeacherRender& baseline, const teacher::TeacherRender& teacher);
   // The student's view again with another subject's w_hair (w_face kept): the mean |RGB change|
@@ -69,7 +70,7 @@ class FidelityEvaluation {
 
  private:
   FidelitySet set_;
-  std::vector<std::vector<Camera>> cameras_;          // per subject
+  std::vector<std::vector<Camera>> cameras_;                   // per subject
   std::vector<std::vector<teacher::TeacherRender>> teacher_;   // per subject and camera
   std::vector<std::vector<teacher::TeacherRender>> baseline_;  // likewise (empty without baseline)
 };

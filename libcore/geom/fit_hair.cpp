@@ -44,7 +44,6 @@ Eigen::MatrixX3d VerticesMatrix(const torch::Tensor& t) {
   return v;
 }
 
-
 // Hair fraction of each render pixel: box average of the capture's hair mask over the source
 // pixels whose centres fall in the render pixel (nearest pixel when upsampling).
 std::vector<float> HairFraction(const LabelImage& seg, int width, int height) {

@@ -246,11 +246,13 @@ torch::Tensor CameraMatrices(const std::vector<Camera>& cameras, const MatrixOf&
 }  // namespace
 
 torch::Tensor WorldFromCamTensor(const std::vector<Camera>& cameras) {
-  return CameraMatrices<4>(cameras, [](const Camera& c) -> const auto& { return c.world_from_cam; });
+  return CameraMatrices<4>(
+      cameras, [](const Camera& c) -> const auto& { return c.world_from_cam; });
 }
 
 torch::Tensor KNormTensor(const std::vector<Camera>& cameras) {
-  return CameraMatrices<3>(cameras, [](const Camera& c) -> const auto& { return c.k_norm; });
+  return CameraMatrices<3>(
+      cameras, [](const Camera& c) -> const auto& { return c.k_norm; });
 }
 
 }  // namespace gh::geom

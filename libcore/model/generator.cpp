@@ -395,12 +395,12 @@ RenderedBatch RenderGenerated(const Generator& generator, const GeneratorOutput&
   settings.width = resolution;
   settings.height = resolution;
   auto render = splat::RenderGaussians(torch::cat({out.face.means, out.hair.means}, 1),
-                                torch::cat({out.face.quats, out.hair.quats}, 1),
-                                torch::cat({out.face.scales, out.hair.scales}, 1),
-                                torch::cat({out.face.opacities, out.hair.opacities}, 1),
-                                torch::cat({face_features, hair_features}, 1).contiguous(),
-                                world_from_cam.contiguous(), k_norm.contiguous(),
-                                background.contiguous(), settings);
+                                       torch::cat({out.face.quats, out.hair.quats}, 1),
+                                       torch::cat({out.face.scales, out.hair.scales}, 1),
+                                       torch::cat({out.face.opacities, out.hair.opacities}, 1),
+                                       torch::cat({face_features, hair_features}, 1).contiguous(),
+                                       world_from_cam.contiguous(), k_norm.contiguous(),
+                                       background.contiguous(), settings);
   auto features = render.features.permute({0, 3, 1, 2});  // [B,8,H,W]
   RenderedBatch r;
   r.rgb = features.index({Slice(), Slice(0, 3)});

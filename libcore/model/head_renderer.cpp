@@ -267,7 +267,7 @@ std::vector<Image> HeadRenderer::RenderRgb(const model::GeneratorOutput& out,
 }
 
 splat::GaussianCloud HeadRenderer::ExportGaussians(const model::GeneratorOutput& out, int index,
-                                            const std::string& part) const {
+                                                   const std::string& part) const {
   if (part != "all" && part != "hair" && part != "face") {
     throw OptionError("part", "must be all, hair or face");
   }

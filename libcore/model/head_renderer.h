@@ -52,7 +52,7 @@ class HeadRenderer {
 
   // Gaussians of item `index`: "all", "hair" or "face".
   splat::GaussianCloud ExportGaussians(const model::GeneratorOutput& out, int index,
-                                const std::string& part) const;
+                                       const std::string& part) const;
   TriMesh HairMesh(const model::GeneratorOutput& out, int index) const;
   TriMesh FaceMesh() const;
 

@@ -53,8 +53,8 @@ ForwardResult Forward(const Inputs& in, const splat::RasterSettings& settings);
 
 // grad_features [B,H,W,C], grad_alpha [B,H,W], grad_depth_sum [B,H,W]: dL/d(Forward's outputs),
 // each may be undefined (treated as zero). state: Forward's, for the same inputs and settings.
-Gradients Backward(const Inputs& in, const splat::RasterSettings& settings, const ForwardState& state,
-                   const torch::Tensor& grad_features, const torch::Tensor& grad_alpha,
-                   const torch::Tensor& grad_depth_sum);
+Gradients Backward(const Inputs& in, const splat::RasterSettings& settings,
+                   const ForwardState& state, const torch::Tensor& grad_features,
+                   const torch::Tensor& grad_alpha, const torch::Tensor& grad_depth_sum);
 
 }  // namespace gh::splat

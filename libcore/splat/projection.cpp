@@ -164,12 +164,13 @@ void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* 
   }
 }
 
-#define GH_SPLAT_INSTANTIATE(T)                                                              \
-  template PixelCamera<T> MakePixelCamera(const T*, const T*, int, int);                     \
-  template bool ProjectGaussian(const PixelCamera<T>&, const T*, const T*, const T*, T,      \
-                                const splat::RasterSettings&, Splat<T>*);                           \
-  template void ProjectGaussianBackward(const PixelCamera<T>&, const T*, const T*, const T*, \
-                                        const splat::RasterSettings&, T, T, T, T, T, T, T*, T*, T*);
+#define GH_SPLAT_INSTANTIATE(T)                                                                 \
+  template PixelCamera<T> MakePixelCamera(const T*, const T*, int, int);                        \
+  template bool ProjectGaussian(const PixelCamera<T>&, const T*, const T*, const T*, T,         \
+                                const splat::RasterSettings&, Splat<T>*);                       \
+  template void ProjectGaussianBackward(const PixelCamera<T>&, const T*, const T*, const T*,    \
+                                        const splat::RasterSettings&, T, T, T, T, T, T, T*, T*, \
+                                        T*);
 GH_SPLAT_INSTANTIATE(float)
 GH_SPLAT_INSTANTIATE(double)
 #undef GH_SPLAT_INSTANTIATE

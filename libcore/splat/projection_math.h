@@ -110,7 +110,8 @@ GH_HD inline bool SplatOnScreen(const Camera& cam, T x, T y, T z, T cov_a, T cov
   out->depth = z;
   // Beyond this many standard deviations alpha = opacity * exp(-sigma) is below 1/255 (the 3.33
   // cap binds only for opacities above 1).
-  const T extent = Min(T(splat::kSplatMaxSigmas), Sqrt(T(2) * Log(opacity / T(splat::kSplatMinAlpha))));
+  const T extent =
+      Min(T(splat::kSplatMaxSigmas), Sqrt(T(2) * Log(opacity / T(splat::kSplatMinAlpha))));
   out->extent_sq = extent * extent;
   const T radius_x = extent * Sqrt(cov_a);
   const T radius_y = extent * Sqrt(cov_c);

@@ -192,9 +192,9 @@ torch::Tensor GradOrZeros(const torch::Tensor& grad, torch::IntArrayRef shape,
 // slots are in depth order): only the thread buffers are then read out of order. Buffers of
 // threads that did not run are empty.
 template <typename T>
-void ReduceAndProject(const Inputs& in, const splat::RasterSettings& settings, const PassShape& shape,
-                      const ForwardState& state, const std::vector<std::vector<T>>& thread_grads,
-                      Gradients* out) {
+void ReduceAndProject(const Inputs& in, const splat::RasterSettings& settings,
+                      const PassShape& shape, const ForwardState& state,
+                      const std::vector<std::vector<T>>& thread_grads, Gradients* out) {
   const int64_t count = shape.count, channels = shape.channels;
   const int64_t stride = kGradParams + shape.channels_ext;
   T* g_means = out->means.data_ptr<T>();
@@ -260,9 +260,9 @@ void ReduceAndProject(const Inputs& in, const splat::RasterSettings& settings, c
 }
 
 template <typename T>
-Gradients BackwardImpl(const Inputs& in, const splat::RasterSettings& settings, const ForwardState& state,
-                       const torch::Tensor& grad_features_in, const torch::Tensor& grad_alpha_in,
-                       const torch::Tensor& grad_depth_in) {
+Gradients BackwardImpl(const Inputs& in, const splat::RasterSettings& settings,
+                       const ForwardState& state, const torch::Tensor& grad_features_in,
+                       const torch::Tensor& grad_alpha_in, const torch::Tensor& grad_depth_in) {
   PhaseTimer timer("bwd");
   const PassShape shape = MakePassShape(in, settings);
   const int64_t batch = shape.batch;
@@ -330,9 +330,9 @@ Gradients BackwardImpl(const Inputs& in, const splat::RasterSettings& settings, 
 
 }  // namespace
 
-Gradients Backward(const Inputs& in, const splat::RasterSettings& settings, const ForwardState& state,
-                   const torch::Tensor& grad_features, const torch::Tensor& grad_alpha,
-                   const torch::Tensor& grad_depth_sum) {
+Gradients Backward(const Inputs& in, const splat::RasterSettings& settings,
+                   const ForwardState& state, const torch::Tensor& grad_features,
+                   const torch::Tensor& grad_alpha, const torch::Tensor& grad_depth_sum) {
   if (in.means.scalar_type() == torch::kFloat32) {
     return BackwardImpl<float>(in, settings, state, grad_features, grad_alpha, grad_depth_sum);
   }

@@ -50,7 +50,8 @@ void CompositeTile(const PassShape& shape, const BinnedSplats<T>& in, const T* b
   V px;
   for (int i = 0; i < kTile; ++i) px[i] = T(i) + T(0.5);
   const V zero = V{}, one = zero + T(1), max_alpha = zero + T(splat::kSplatMaxAlpha);
-  const V min_alpha = zero + T(splat::kSplatMinAlpha), min_trans = zero + T(splat::kSplatMinTransmittance);
+  const V min_alpha = zero + T(splat::kSplatMinAlpha),
+          min_trans = zero + T(splat::kSplatMinTransmittance);
 
   const int64_t job = b * shape.num_tiles + tile;
   const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;

@@ -39,7 +39,7 @@ void WriteExports(const fs::path& dir, HeadRenderer& renderer, const model::Gene
   if (ply) {
     for (const char* part : {"all", "hair", "face"}) {
       splat::WriteGaussianPly((dir / (std::string("gaussians_") + part + ".ply")).string(),
-                       renderer.ExportGaussians(out, index, part));
+                              renderer.ExportGaussians(out, index, part));
     }
   }
   if (mesh) {

@@ -36,7 +36,7 @@ class SwapGrid {
       const std::string stem = prefix + "_gaussians_";
       for (const char* part : {"all", "hair", "face"}) {
         splat::WriteGaussianPly((dir_ / (stem + part + ".ply")).string(),
-                         renderer_.ExportGaussians(out, 0, part));
+                                renderer_.ExportGaussians(out, 0, part));
       }
       viewer_heads_->push_back({title, row_face, row_hair, omega, dir_ / (stem + "all.ply"),
                                 dir_ / (stem + "face.ply"), dir_ / (stem + "hair.ply")});

@@ -46,7 +46,7 @@ struct ProceduralTeacher::Impl {
   explicit Impl(const TeacherStyle& s)
       : model(s),
         grid(internal::BakeGrid([this](const V3& p) { return model.Total(p); }, kGridCells,
-                                        kGridCoarse, kBoxLo, kBoxSize)) {}
+                                kGridCoarse, kBoxLo, kBoxSize)) {}
 
   HeadModel model;
   DistanceGrid grid;
@@ -348,8 +348,8 @@ TriMesh ProceduralTeacher::HeadMesh(int resolution) const {
   if (resolution < 16) throw Error("ProceduralTeacher::HeadMesh: resolution below 16");
   const int n = (resolution + kGridCoarse - 1) / kGridCoarse * kGridCoarse;
   const HeadModel& model = impl_->model;
-  const DistanceGrid grid = internal::BakeGrid(
-      [&model](const V3& p) { return model.Head(p); }, n, kGridCoarse, kBoxLo, kBoxSize);
+  const DistanceGrid grid = internal::BakeGrid([&model](const V3& p) { return model.Head(p); }, n,
+                                               kGridCoarse, kBoxLo, kBoxSize);
   return MarchingTetrahedra(grid.values, n, Eigen::Vector3d::Constant(kBoxLo), grid.h);
 }
 

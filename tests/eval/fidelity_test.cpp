@@ -13,7 +13,8 @@ constexpr int kSize = 16;  // pixels per side (SSIM's 11-tap window needs more t
 // A view: face (label 1, grey) in the left half of rows 4..11, hair (label 2, brown) in the right
 // half of those rows, white background elsewhere.
 teacher::TeacherRender MakeTeacher() {
-  teacher::TeacherRender t{Image(kSize, kSize, 3, 1.0f), LabelImage(kSize, kSize), LabelImage(kSize, kSize)};
+  teacher::TeacherRender t{Image(kSize, kSize, 3, 1.0f), LabelImage(kSize, kSize),
+                           LabelImage(kSize, kSize)};
   for (int y = 4; y < 12; ++y) {
     for (int x = 0; x < kSize; ++x) {
       const bool hair = x >= kSize / 2;
@@ -66,7 +67,7 @@ TEST(FidelityAccumulator, ErrorsLandInTheirRegionsAndTheBaselineIsScoredAlike) {
   acc.Add(v, LabelImage(), t);
   // A baseline that draws nothing: white, empty mask and labels.
   const teacher::TeacherRender empty{Image(kSize, kSize, 3, 1.0f), LabelImage(kSize, kSize),
-                            LabelImage(kSize, kSize)};
+                                     LabelImage(kSize, kSize)};
   acc.AddBaseline(empty, t);
   const nlohmann::json r = acc.Results();
   EXPECT_DOUBLE_EQ(r.at("mask_iou").get<double>(), 128.0 / 136.0);

@@ -61,8 +61,8 @@ TEST(FrechetDistance, MatchesTheStandardFormula) {
     const double fd = eval::FrechetDistance(mu1, s1, mu2, s2);
     EXPECT_NEAR(fd, c.reference, 1e-6 * c.reference);
     // Through FeatureStats (float32 features): the same to float precision.
-    const double fd_stats = eval::FrechetDistance(MakeFeatures(c.n1, c.d, c.a1, 1.0, 0.0),
-                                            MakeFeatures(c.n2, c.d, c.a2, c.scale2, c.shift2));
+    const double fd_stats = eval::FrechetDistance(
+        MakeFeatures(c.n1, c.d, c.a1, 1.0, 0.0), MakeFeatures(c.n2, c.d, c.a2, c.scale2, c.shift2));
     EXPECT_NEAR(fd_stats, c.reference, 1e-4 * c.reference);
   }
 }

@@ -87,8 +87,9 @@ Result RenderAndBackward(std::vector<geom::LabelMesh> meshes, const std::vector<
   const torch::Tensor weights = torch::cos(0.37 * xs + 0.91 * ys + 0.05 * xs * ys)
                                     .expand({int64_t(cameras.size()), height, width})
                                     .to(device);
-  const torch::Tensor image = geom::RenderMeshLabels(meshes, geom::WorldFromCamTensor(cameras).to(device),
-                                               geom::KNormTensor(cameras).to(device), width, height);
+  const torch::Tensor image =
+      geom::RenderMeshLabels(meshes, geom::WorldFromCamTensor(cameras).to(device),
+                             geom::KNormTensor(cameras).to(device), width, height);
   (image * weights).sum().backward();
   Result r{image.detach().cpu(), {}};
   for (const geom::LabelMesh& m : meshes) r.grads.push_back(m.vertices.grad().cpu());
@@ -144,7 +145,8 @@ TEST(CudaMeshRaster, EdgeGradientMatchesFiniteDifferenceOfAreaOnTheGpu) {
   Camera front;
   front.k_norm << 1.0, 0.0, 0.5, 0.0, 1.0, 0.5, 0.0, 0.0, 1.0;
   const std::vector<Camera> cameras = {front};
-  const torch::Tensor wfc = geom::WorldFromCamTensor(cameras).cuda(), kn = geom::KNormTensor(cameras).cuda();
+  const torch::Tensor wfc = geom::WorldFromCamTensor(cameras).cuda(),
+                      kn = geom::KNormTensor(cameras).cuda();
   torch::Tensor v, f;
   const double cx = 0.03, cy = -0.04;
   MakeDisc(cx, cy, 2.0, 0.45, 96, 0.0, &v, &f);
@@ -173,7 +175,8 @@ TEST(CudaMeshRaster, MixedDevicesAreRefused) {
   std::vector<geom::LabelMesh> meshes = Scene(1);
   meshes[0].vertices = meshes[0].vertices.cuda();
   const std::vector<Camera> cameras(1);
-  EXPECT_THROW(geom::RenderMeshLabels(meshes, geom::WorldFromCamTensor(cameras), geom::KNormTensor(cameras), 32, 32),
+  EXPECT_THROW(geom::RenderMeshLabels(meshes, geom::WorldFromCamTensor(cameras),
+                                      geom::KNormTensor(cameras), 32, 32),
                Error);
 }
 

@@ -53,7 +53,7 @@ TEST(MeshRasterTest, CoveredAreaMatchesAnalyticValue) {
   torch::Tensor v, f;
   MakeDisc(0.05, -0.02, 2.0, 0.5, 128, &v, &f);
   torch::Tensor image = geom::RenderMeshLabels({{v, f, 2.0f}}, geom::WorldFromCamTensor(cameras),
-                                         geom::KNormTensor(cameras), size, size);
+                                               geom::KNormTensor(cameras), size, size);
   ASSERT_EQ(image.sizes(), (torch::IntArrayRef{1, size, size}));
   // Radius in pixels: f * r / z.
   const double radius_px = size * 0.5 / 2.0;
@@ -62,7 +62,8 @@ TEST(MeshRasterTest, CoveredAreaMatchesAnalyticValue) {
   EXPECT_EQ(Covered(image, 2.0f) + Covered(image, 0.0f), size * size);
   // A square of side 0.6 at depth 1.5: (128 * 0.6 / 1.5)^2 pixels.
   image = geom::RenderMeshLabels({{Quad(-0.3, -0.3, 0.3, 0.3, 1.5), QuadFaces(), 1.0f}},
-                           geom::WorldFromCamTensor(cameras), geom::KNormTensor(cameras), size, size);
+                                 geom::WorldFromCamTensor(cameras), geom::KNormTensor(cameras),
+                                 size, size);
   const double side = size * 0.6 / 1.5;
   EXPECT_NEAR(Covered(image, 1.0f), side * side, 2.0 * side);
 }
@@ -72,8 +73,8 @@ TEST(MeshRasterTest, NearerMeshWinsWhateverTheOrder) {
   const torch::Tensor wfc = geom::WorldFromCamTensor(cameras), kn = geom::KNormTensor(cameras);
   geom::LabelMesh near_mesh{Quad(-0.2, -0.2, 0.4, 0.4, 1.0), QuadFaces(), 2.0f};
   geom::LabelMesh far_mesh{Quad(-0.8, -0.8, 0.2, 0.2, 2.0), QuadFaces(), 1.0f};
-  for (const auto& order :
-       {std::vector<geom::LabelMesh>{near_mesh, far_mesh}, std::vector<geom::LabelMesh>{far_mesh, near_mesh}}) {
+  for (const auto& order : {std::vector<geom::LabelMesh>{near_mesh, far_mesh},
+                            std::vector<geom::LabelMesh>{far_mesh, near_mesh}}) {
     torch::Tensor image = geom::RenderMeshLabels(order, wfc, kn, 64, 64)[0];
     EXPECT_EQ(image[32][32].item<float>(), 2.0f);  // both cover the centre
     EXPECT_EQ(image[30][30].item<float>(), 2.0f);
@@ -101,7 +102,8 @@ TEST(MeshRasterTest, EdgeGradientMatchesFiniteDifferenceOfArea) {
   const double estimate = (vg.grad() * direction).sum().item<double>();
   const double eps = 0.04;
   auto area_at = [&](double scale) {
-    return Covered(geom::RenderMeshLabels({{v + scale * direction, f, 1.0f}}, wfc, kn, size, size), 1.0f);
+    return Covered(geom::RenderMeshLabels({{v + scale * direction, f, 1.0f}}, wfc, kn, size, size),
+                   1.0f);
   };
   const double finite_difference = (area_at(eps) - area_at(-eps)) / (2 * eps);
   const double analytic =
@@ -132,8 +134,8 @@ TEST(MeshRasterTest, OccluderOwnsItsEdgeAndBlocksGradient) {
     const double estimate = (vg.grad() * shift).sum().item<double>();
     const double eps = 0.02;
     auto area_at = [&](double t) {
-      return Covered(geom::RenderMeshLabels({{v + t * shift, f, 1.0f}, occluder}, wfc, kn, size, size),
-                     1.0f);
+      return Covered(
+          geom::RenderMeshLabels({{v + t * shift, f, 1.0f}, occluder}, wfc, kn, size, size), 1.0f);
     };
     const double finite_difference = (area_at(eps) - area_at(-eps)) / (2 * eps);
     if (direction_axis == 0) {
@@ -160,7 +162,8 @@ TEST(MeshRasterTest, LabelBoundaryGradientMatchesFiniteDifference) {
   torch::manual_seed(4);
   torch::Tensor target = torch::randint(0, 3, {1, size, size}).to(torch::kFloat32);
   auto loss_of = [&](const torch::Tensor& vertices) {
-    torch::Tensor image = geom::RenderMeshLabels({{vertices, f, 2.0f}, backdrop}, wfc, kn, size, size);
+    torch::Tensor image =
+        geom::RenderMeshLabels({{vertices, f, 2.0f}, backdrop}, wfc, kn, size, size);
     return (image * target).sum();
   };
   torch::Tensor vg = v.clone().requires_grad_(true);
@@ -188,14 +191,14 @@ TEST(MeshRasterTest, ViewsAreIndependent) {
   torch::Tensor v, f;
   MakeDisc(0.0, 0.0, 2.0, 0.4, 32, &v, &f);
   torch::Tensor vg = v.expand({2, -1, -1}).clone().requires_grad_(true);
-  torch::Tensor images =
-      geom::RenderMeshLabels({{vg, f, 1.0f}}, geom::WorldFromCamTensor(both), geom::KNormTensor(both), 64, 48);
+  torch::Tensor images = geom::RenderMeshLabels({{vg, f, 1.0f}}, geom::WorldFromCamTensor(both),
+                                                geom::KNormTensor(both), 64, 48);
   (images * torch::linspace(0, 1, 64)).sum().backward();
   for (int b = 0; b < 2; ++b) {
     const std::vector<Camera> one = {both[b]};
     torch::Tensor vb = v.clone().requires_grad_(true);
-    torch::Tensor image =
-        geom::RenderMeshLabels({{vb, f, 1.0f}}, geom::WorldFromCamTensor(one), geom::KNormTensor(one), 64, 48);
+    torch::Tensor image = geom::RenderMeshLabels({{vb, f, 1.0f}}, geom::WorldFromCamTensor(one),
+                                                 geom::KNormTensor(one), 64, 48);
     EXPECT_TRUE(torch::equal(image[0], images[b]));
     (image * torch::linspace(0, 1, 64)).sum().backward();
     EXPECT_LT((vb.grad()[0] - vg.grad()[b]).abs().max().item<double>(), 1e-9);

@@ -149,8 +149,8 @@ TEST_F(TrainTest, BadInputsAreRefused) {
   {
     // A PCA whose topology differs from the hair template.
     const fs::path other = dir_->path() / "other_pca";
-    geom::WriteHairPca(other.string(),
-                 test::TestHairPca(test::Ellipsoid({0, 0, 0}, {0.2, 0.3, 0.25}, 20, 10, 0.7)));
+    geom::WriteHairPca(other.string(), test::TestHairPca(test::Ellipsoid(
+                                           {0, 0, 0}, {0.2, 0.3, 0.25}, 20, 10, 0.7)));
     TrainOptions m = o;
     m.pca = other.string();
     EXPECT_THROW(Train(m), InputError);

@@ -25,8 +25,8 @@ struct Scene {
 };
 
 inline splat::RenderOutput Render(const Scene& s) {
-  return splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features, s.world_from_cam,
-                         s.k_norm, s.background, s.settings);
+  return splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features,
+                                s.world_from_cam, s.k_norm, s.background, s.settings);
 }
 
 // Indices into Scene::Inputs() and their names.

@@ -19,7 +19,9 @@ namespace gh {
 namespace {
 
 // A hair-like cap over a spherical head.
-TriMesh HairCap() { return geom::MakeSphereCap(0.27, 1.75, 10, 28, Eigen::Vector3d(0.0, 0.02, -0.01)); }
+TriMesh HairCap() {
+  return geom::MakeSphereCap(0.27, 1.75, 10, 28, Eigen::Vector3d(0.0, 0.02, -0.01));
+}
 TriMesh Head() { return geom::MakeSphere(0.24, 12, 24, Eigen::Vector3d(0.0, -0.03, 0.0)); }
 
 // Writes a capture whose hair segmentation is `hair` rendered over `head` from 8 orbit cameras.

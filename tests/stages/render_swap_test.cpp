@@ -138,7 +138,8 @@ TEST_F(AppTest, ExportedPlyRendersBackToTheSameImage) {
   stages::RenderOptions o = Render(dir.path(), "3", "30");
   o.ply = true;
   stages::Render::Run(o);
-  const splat::GaussianCloud cloud = splat::ReadGaussianPly((dir.path() / "seed0003/gaussians_all.ply").string());
+  const splat::GaussianCloud cloud =
+      splat::ReadGaussianPly((dir.path() / "seed0003/gaussians_all.ply").string());
   const int64_t n = static_cast<int64_t>(cloud.size());
   auto t = [&](const std::vector<float>& v, std::vector<int64_t> shape) {
     return torch::from_blob(const_cast<float*>(v.data()), shape, torch::kFloat32).clone();
@@ -152,8 +153,8 @@ TEST_F(AppTest, ExportedPlyRendersBackToTheSameImage) {
   splat::RasterSettings settings;
   settings.width = settings.height = 40;
   auto r = splat::RenderGaussians(t(cloud.means, {1, n, 3}), t(cloud.quats, {1, n, 4}),
-                           t(cloud.scales, {1, n, 3}), t(cloud.opacities, {1, n}),
-                           t(cloud.rgb, {1, n, 3}), w2c, k, torch::ones({1, 3}), settings);
+                                  t(cloud.scales, {1, n, 3}), t(cloud.opacities, {1, n}),
+                                  t(cloud.rgb, {1, n, 3}), w2c, k, torch::ones({1, 3}), settings);
   const Image rendered = ReadImage((dir.path() / "seed0003/yaw+030_rgb.png").string());
   torch::Tensor back = r.features[0].clamp(0, 1);
   double max_err = 0;

@@ -53,7 +53,8 @@ TEST(RunTemplates, WritesMeshesManifestPreviewAndRunRecord) {
   Json manifest = io::ReadManifest(out / "manifest.json", io::kTemplatesFormat);
   TriMesh face = ReadMesh((out / "face.obj").string());
   TriMesh hair = ReadMesh((out / "hair.obj").string());
-  const TriMesh face_built = templates::MakeFaceTemplate(), hair_built = templates::MakeHairTemplate();
+  const TriMesh face_built = templates::MakeFaceTemplate(),
+                hair_built = templates::MakeHairTemplate();
   for (const auto& [name, mesh, built] :
        {std::tuple<std::string, const TriMesh*, const TriMesh*>{"face", &face, &face_built},
         {"hair", &hair, &hair_built}}) {
@@ -63,7 +64,8 @@ TEST(RunTemplates, WritesMeshesManifestPreviewAndRunRecord) {
     EXPECT_EQ(j.at("topology_hash").get<std::string>(), TopologyHash(*built));
     EXPECT_EQ(j.at("texture_res").get<int>(), 128);
     double coverage = j.at("uv_coverage").get<double>();
-    EXPECT_NEAR(coverage, templates::BuildTexelMap(*built, 128).NumCovered() / (128.0 * 128.0), 1e-12);
+    EXPECT_NEAR(coverage, templates::BuildTexelMap(*built, 128).NumCovered() / (128.0 * 128.0),
+                1e-12);
     EXPECT_LT(j.at("area_distortion").at("p5").get<double>(), 1.0);
     EXPECT_GT(j.at("area_distortion").at("p95").get<double>(), 1.0);
     // The OBJ keeps the mesh: same vertices and faces, the same UV at every corner.

@@ -89,18 +89,20 @@ TEST(TeacherRender, SameSeedSameCameraSameBytesForAnyThreadCount) {
   omp_set_num_threads(1);
   const teacher::TeacherRender a = teacher.Render(cam, 48, 48);
   omp_set_num_threads(std::max(2, threads));
-  const teacher::TeacherRender b = teacher::ProceduralTeacher(LatentFromSeed(3)).Render(cam, 48, 48);
+  const teacher::TeacherRender b =
+      teacher::ProceduralTeacher(LatentFromSeed(3)).Render(cam, 48, 48);
   omp_set_num_threads(threads);
   EXPECT_EQ(a.rgb.data, b.rgb.data);
   EXPECT_EQ(a.mask.data, b.mask.data);
   EXPECT_EQ(a.seg.data, b.seg.data);
-  const teacher::TeacherRender c = teacher::ProceduralTeacher(LatentFromSeed(4)).Render(cam, 48, 48);
+  const teacher::TeacherRender c =
+      teacher::ProceduralTeacher(LatentFromSeed(4)).Render(cam, 48, 48);
   EXPECT_NE(a.rgb.data, c.rgb.data);
 }
 
 TEST(TeacherRender, LabelsAreConsistentWithTheMask) {
-  const teacher::ProceduralTeacher teacher(
-      LatentFromSeed(FindSeed(0, [](const teacher::TeacherStyle& s) { return s.hair_end_y < -0.25; })));
+  const teacher::ProceduralTeacher teacher(LatentFromSeed(
+      FindSeed(0, [](const teacher::TeacherStyle& s) { return s.hair_end_y < -0.25; })));
   for (double yaw : {0.0, 100.0, -150.0}) {
     const teacher::TeacherRender r = teacher.Render(OrbitCamera(yaw, 15.0), 64, 64);
     ASSERT_EQ(r.rgb.channels, 3);
@@ -130,8 +132,9 @@ TEST(TeacherRender, LabelsAreConsistentWithTheMask) {
 }
 
 TEST(TeacherRender, LongHairCoversTheBackOfTheHead) {
-  const uint32_t seed = FindSeed(
-      0, [](const teacher::TeacherStyle& s) { return s.hair_end_y < -0.35 && !s.ponytail && !s.bun; });
+  const uint32_t seed = FindSeed(0, [](const teacher::TeacherStyle& s) {
+    return s.hair_end_y < -0.35 && !s.ponytail && !s.bun;
+  });
   const teacher::ProceduralTeacher teacher(LatentFromSeed(seed));
   const teacher::TeacherRender back = teacher.Render(OrbitCamera(180.0, 0.0), 64, 64);
   EXPECT_GT(Fraction(back.seg, 2), 0.8) << "seed " << seed;
@@ -144,7 +147,8 @@ TEST(TeacherRender, LongHairCoversTheBackOfTheHead) {
 }
 
 TEST(TeacherRender, ShortHairStillCoversTheBackOfTheSkull) {
-  const uint32_t seed = FindSeed(0, [](const teacher::TeacherStyle& s) { return s.hair_length < 0.1; });
+  const uint32_t seed =
+      FindSeed(0, [](const teacher::TeacherStyle& s) { return s.hair_length < 0.1; });
   const teacher::ProceduralTeacher teacher(LatentFromSeed(seed));
   const teacher::TeacherRender back = teacher.Render(OrbitCamera(180.0, 0.0), 64, 64);
   EXPECT_EQ(back.seg.at(20, 32), 2);  // crown and back of the skull
@@ -153,8 +157,8 @@ TEST(TeacherRender, ShortHairStillCoversTheBackOfTheSkull) {
 }
 
 TEST(TeacherRender, HeadSitsWhereTheAnatomySays) {
-  const teacher::ProceduralTeacher teacher(
-      LatentFromSeed(FindSeed(0, [](const teacher::TeacherStyle& s) { return s.hair_length < 0.1; })));
+  const teacher::ProceduralTeacher teacher(LatentFromSeed(
+      FindSeed(0, [](const teacher::TeacherStyle& s) { return s.hair_length < 0.1; })));
   // Points inside and outside the mean head (base/anatomy.h).
   EXPECT_LT(teacher.HeadDistance(Eigen::Vector3d(0, 0.05, 0)), 0.0);
   EXPECT_LT(teacher.HeadDistance(Eigen::Vector3d(0, -0.065, 0.29)), 0.0);  // nose tip

@@ -213,7 +213,8 @@ TEST(TexelMap, PointsFollowTheVerticesOfADeformedMesh) {
   Eigen::RowVector3d shift(0.1, -0.2, 0.3);
   moved.vertices.rowwise() += shift;
   moved.vertices.col(0) *= 2.0;
-  Eigen::MatrixX3d before = templates::TexelPoints(m, map), after = templates::TexelPoints(moved, map);
+  Eigen::MatrixX3d before = templates::TexelPoints(m, map),
+                   after = templates::TexelPoints(moved, map);
   ASSERT_EQ(before.rows(), after.rows());
   for (int i = 0; i < before.rows(); ++i) {
     EXPECT_NEAR(after(i, 0), 2.0 * (before(i, 0) + 0.1), 1e-6);

@@ -16,18 +16,21 @@ std::vector<int> HitsOnSplitSquare(int n, templates::TriangleEdges edges, double
   const Eigen::Vector2d halves[2][3] = {{a, b, c}, {a, c, d}};
   std::vector<int> hits(n * n, 0);
   for (const auto& t : halves) {
-    templates::ScanTriangle(t, n, edges, eps, 1e-18, [&](int r, int col, double w0, double w1, double w2) {
-      EXPECT_NEAR(w0 + w1 + w2, 1.0, 1e-12);
-      ++hits[r * n + col];
-    });
+    templates::ScanTriangle(t, n, edges, eps, 1e-18,
+                            [&](int r, int col, double w0, double w1, double w2) {
+                              EXPECT_NEAR(w0 + w1 + w2, 1.0, 1e-12);
+                              ++hits[r * n + col];
+                            });
   }
   return hits;
 }
 
 TEST(TriangleScan, InclusiveEdgesLeaveNoGapsExclusiveEdgesNoOverlaps) {
   const int n = 16;
-  const std::vector<int> inclusive = HitsOnSplitSquare(n, templates::TriangleEdges::kInclusive, 1e-9);
-  const std::vector<int> exclusive = HitsOnSplitSquare(n, templates::TriangleEdges::kExclusive, 1e-7);
+  const std::vector<int> inclusive =
+      HitsOnSplitSquare(n, templates::TriangleEdges::kInclusive, 1e-9);
+  const std::vector<int> exclusive =
+      HitsOnSplitSquare(n, templates::TriangleEdges::kExclusive, 1e-7);
   for (int r = 0; r < n; ++r) {
     for (int c = 0; c < n; ++c) {
       const bool on_diagonal = r == c;
@@ -43,7 +46,7 @@ TEST(TriangleScan, DegenerateTrianglesAreSkipped) {
   const Eigen::Vector2d line[3] = {{0.5, 0.5}, {3.5, 3.5}, {7.5, 7.5}};  // through sample centres
   int visits = 0;
   templates::ScanTriangle(line, 8, templates::TriangleEdges::kInclusive, 1e-9, 1e-18,
-               [&](int, int, double, double, double) { ++visits; });
+                          [&](int, int, double, double, double) { ++visits; });
   EXPECT_EQ(visits, 0);
 }
 
