@@ -152,14 +152,14 @@ Image RealImage(const RealPlan& plan, size_t i, int res) {
 
 // Generated images [start, start + count) for the distribution metrics: new seeds, the reals'
 // cameras (as EG3D does), no truncation; with `swap` w_hair comes from another seed.
-std::vector<Image> GenerateFakes(HeadRenderer& renderer, const std::vector<Camera>& cameras,
+std::vector<Image> GenerateFakes(model::HeadRenderer& renderer, const std::vector<Camera>& cameras,
                                  int start, int count, int resolution, bool swap) {
   torch::NoGradGuard no_grad;  // per thread: this runs on the pipeline's worker
   std::vector<uint32_t> seeds(count);
   for (int i = 0; i < count; ++i) seeds[i] = 3000000u + start + i;
   std::vector<Camera> cams(cameras.begin() + start, cameras.begin() + start + count);
   torch::Tensor z = model::LatentsFromSeeds(seeds);
-  auto [w_hair, w_face] = renderer.generator()->Map(z, CameraLabelsTensor(cams), 1.0);
+  auto [w_hair, w_face] = renderer.generator()->Map(z, model::CameraLabelsTensor(cams), 1.0);
   if (swap) {
     // Hair of another seed: the neighbour in the batch, or a seed outside it for a batch of one.
     w_hair = count > 1 ? torch::roll(w_hair, 1, 0)
@@ -200,7 +200,7 @@ ViewSplitStats RealStats(FeatureExtractor& fx, const RealPlan& plan,
       is_back, label);
 }
 
-ViewSplitStats FakeStats(FeatureExtractor& fx, HeadRenderer& renderer,
+ViewSplitStats FakeStats(FeatureExtractor& fx, model::HeadRenderer& renderer,
                          const std::vector<Camera>& cameras, const std::vector<char>& is_back,
                          int res, bool swap, const std::string& label) {
   return StreamStats(
@@ -211,8 +211,8 @@ ViewSplitStats FakeStats(FeatureExtractor& fx, HeadRenderer& renderer,
 
 }  // namespace
 
-nlohmann::json ComputeDistributionMetrics(const MetricsOptions& o, HeadRenderer& renderer, bool fid,
-                                          bool fid_swap) {
+nlohmann::json ComputeDistributionMetrics(const MetricsOptions& o, model::HeadRenderer& renderer,
+                                          bool fid, bool fid_swap) {
   std::unique_ptr<FeatureExtractor> fx = o.feature_net.empty()
                                              ? MakeBuiltinExtractor()
                                              : MakeTorchScriptExtractor(o.feature_net, o.device);

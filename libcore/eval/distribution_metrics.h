@@ -17,7 +17,7 @@ namespace gh::eval {
 
 // Results keyed "<metric>_all", "_front", "_back", "_swap" (metric = "fid" with a feature network,
 // "fd_builtin" without), plus counts, the time and the peak memory, as one metric-file line.
-nlohmann::json ComputeDistributionMetrics(const MetricsOptions& options, HeadRenderer& renderer,
-                                          bool fid, bool fid_swap);
+nlohmann::json ComputeDistributionMetrics(const MetricsOptions& options,
+                                          model::HeadRenderer& renderer, bool fid, bool fid_swap);
 
 }  // namespace gh::eval

@@ -83,7 +83,7 @@ teacher::TeacherRender MeanRender(const std::vector<teacher::TeacherRender>& ren
 }
 
 // The label render of the meshes under the Gaussians of item 0 of `out`, per camera.
-std::vector<LabelImage> MeshLabels(HeadRenderer& renderer, const model::GeneratorOutput& out,
+std::vector<LabelImage> MeshLabels(model::HeadRenderer& renderer, const model::GeneratorOutput& out,
                                    const std::vector<Camera>& cameras, int res) {
   std::vector<LabelImage> images;
   for (const Camera& cam : cameras) {
@@ -102,7 +102,8 @@ std::vector<LabelImage> MeshLabels(HeadRenderer& renderer, const model::Generato
 }
 
 // Teacher | student | 2 |error| of one view.
-void AddGridRow(const HeadView& v, const teacher::TeacherRender& t, std::vector<Image>* grid) {
+void AddGridRow(const model::HeadView& v, const teacher::TeacherRender& t,
+                std::vector<Image>* grid) {
   Image err = v.rgb;
   for (size_t i = 0; i < err.data.size(); ++i)
     err.data[i] = std::min(1.0f, 2.0f * std::abs(v.rgb.data[i] - t.rgb.data[i]));
@@ -113,7 +114,7 @@ void AddGridRow(const HeadView& v, const teacher::TeacherRender& t, std::vector<
 
 }  // namespace
 
-void FidelityAccumulator::Add(const HeadView& v, const LabelImage& mesh_labels,
+void FidelityAccumulator::Add(const model::HeadView& v, const LabelImage& mesh_labels,
                               const teacher::TeacherRender& t) {
   psnr_ += Psnr(v.rgb, t.rgb);
   const RegionError region = SquaredErrorByLabel(v.rgb, t.rgb, t.seg, 3);
@@ -153,7 +154,7 @@ void FidelityAccumulator::AddBaseline(const teacher::TeacherRender& b,
   ++baseline_views_;
 }
 
-void FidelityAccumulator::AddSwap(const HeadView& v, const HeadView& swapped) {
+void FidelityAccumulator::AddSwap(const model::HeadView& v, const model::HeadView& swapped) {
   const int channels = v.rgb.channels;
   for (size_t i = 0; i < v.seg.data.size(); ++i) {
     double diff = 0;
@@ -263,7 +264,7 @@ FidelityEvaluation::FidelityEvaluation(const FidelitySet& set) : set_(set) {
   }
 }
 
-Json FidelityEvaluation::Evaluate(HeadRenderer& renderer, std::vector<Image>* grid) const {
+Json FidelityEvaluation::Evaluate(model::HeadRenderer& renderer, std::vector<Image>* grid) const {
   torch::NoGradGuard no_grad;
   const int res = set_.resolution;
   const int64_t subjects = static_cast<int64_t>(set_.seeds.size());
@@ -276,7 +277,7 @@ Json FidelityEvaluation::Evaluate(HeadRenderer& renderer, std::vector<Image>* gr
     const auto out = renderer.Synthesize(w_hair.narrow(0, i, 1), wf, 1.0);
     const auto views = renderer.RenderViews(out, 0, cams, res, false);
     const auto mesh = MeshLabels(renderer, out, cams, res);
-    std::vector<HeadView> swapped;
+    std::vector<model::HeadView> swapped;
     if (subjects >= 2) {  // subject i with subject i-1's hair
       const auto swap_out =
           renderer.Synthesize(w_hair.narrow(0, (i + subjects - 1) % subjects, 1), wf, 1.0);

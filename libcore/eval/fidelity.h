@@ -20,13 +20,13 @@ class FidelityAccumulator {
  public:
   // One view: the student's render, the label render of the meshes under its Gaussians (face
   // template 1, hair mesh 2; empty for none) and the teacher's render of the same z and camera.
-  void Add(const HeadView& student, const LabelImage& mesh_labels,
+  void Add(const model::HeadView& student, const LabelImage& mesh_labels,
            const teacher::TeacherRender& teacher);
   // What a baseline drew at that view (e.g. the mean teacher image of other subjects there).
   void AddBaseline(const teacher::TeacherRender& baseline, const teacher::TeacherRender& teacher);
   // The student's view again with another subject's w_hair (w_face kept): the mean |RGB change|
   // inside the hair (of either render) and inside the face (of both renders).
-  void AddSwap(const HeadView& student, const HeadView& swapped);
+  void AddSwap(const model::HeadView& student, const model::HeadView& swapped);
 
   int Views() const { return views_; }
   // PSNR, SSIM, mask IoU, face/hair mIoU, where the error is, region colours, silhouette errors;
@@ -65,7 +65,7 @@ class FidelityEvaluation {
   // FidelityAccumulator's results over every view, with the swap changes when there are two
   // subjects or more; `grid` (if given) gets teacher | student | 2 |error| of the first view of
   // each of the first 8 subjects.
-  nlohmann::json Evaluate(HeadRenderer& renderer, std::vector<Image>* grid = nullptr) const;
+  nlohmann::json Evaluate(model::HeadRenderer& renderer, std::vector<Image>* grid = nullptr) const;
   int Views() const { return static_cast<int>(set_.seeds.size()) * set_.cameras; }
 
  private:

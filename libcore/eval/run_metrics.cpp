@@ -64,7 +64,7 @@ void MetricsOptions::Check() const {
   ParseSeedList(eval_seeds, "eval_seeds");
 }
 
-void RunMetrics(const MetricsOptions& o, HeadRenderer& renderer) {
+void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
   const fs::path run_dir = fs::path(renderer.snapshot()).parent_path();
   const auto names = SplitMetricList(o.metrics);
   auto wants = [&](const char* n) {

@@ -48,6 +48,6 @@ MetricsOptions MetricsOptionsOf(const Options& o) {
 void CheckMetricList(const std::string& metrics);
 
 // Computes the metrics `options.metrics` names for the renderer's generator.
-void RunMetrics(const MetricsOptions& options, HeadRenderer& renderer);
+void RunMetrics(const MetricsOptions& options, model::HeadRenderer& renderer);
 
 }  // namespace gh::eval

@@ -13,7 +13,7 @@
 #include "model/train.h"
 #include "splat/render.h"
 
-namespace gh {
+namespace gh::model {
 
 using torch::indexing::Slice;
 
@@ -310,4 +310,4 @@ torch::Tensor CameraLabelsTensor(const std::vector<Camera>& cameras) {
   return t;
 }
 
-}  // namespace gh
+}  // namespace gh::model

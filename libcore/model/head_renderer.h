@@ -13,7 +13,7 @@
 #include "model/generator.h"
 #include "splat/ply.h"
 
-namespace gh {
+namespace gh::model {
 
 // Everything one view of one head gives.
 struct HeadView {
@@ -74,4 +74,4 @@ torch::Tensor CameraLabelsTensor(const std::vector<Camera>& cameras);
 // Resolves a --network argument: a snapshot file, or a run folder (its newest snapshot).
 std::string ResolveSnapshot(const std::string& network);
 
-}  // namespace gh
+}  // namespace gh::model

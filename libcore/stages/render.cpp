@@ -24,18 +24,19 @@ std::string SeedDirName(uint32_t seed) {
 }
 
 // Writes every output of one view under `dir/prefix_*`.
-void WriteView(const fs::path& dir, const std::string& prefix, const HeadView& v, bool normals) {
+void WriteView(const fs::path& dir, const std::string& prefix, const model::HeadView& v,
+               bool normals) {
   WriteImage((dir / (prefix + "_rgb.png")).string(), v.rgb);
   WriteImage((dir / (prefix + "_alpha.png")).string(), v.alpha);
   WriteImage((dir / (prefix + "_seg.png")).string(), ColorizeSegmentation(v.seg));
   WriteLabelImage((dir / (prefix + "_labels.png")).string(), v.seg);
   WriteImage((dir / (prefix + "_depth.exr")).string(), v.depth);
-  WriteImage((dir / (prefix + "_depth.png")).string(), DepthToImage(v.depth));
+  WriteImage((dir / (prefix + "_depth.png")).string(), model::DepthToImage(v.depth));
   if (normals) WriteImage((dir / (prefix + "_normals.png")).string(), v.hair_normals);
 }
 
-void WriteExports(const fs::path& dir, HeadRenderer& renderer, const model::GeneratorOutput& out,
-                  int index, bool ply, bool mesh) {
+void WriteExports(const fs::path& dir, model::HeadRenderer& renderer,
+                  const model::GeneratorOutput& out, int index, bool ply, bool mesh) {
   if (ply) {
     for (const char* part : {"all", "hair", "face"}) {
       splat::WriteGaussianPly((dir / (std::string("gaussians_") + part + ".ply")).string(),
@@ -61,8 +62,8 @@ void MaybeEncodeVideo(const fs::path& frames_dir, const fs::path& video) {
 }
 
 // `frames` views around the head, rendered 8 at a time, into dir/turntable/ (and an MP4).
-void WriteTurntable(HeadRenderer& renderer, const model::GeneratorOutput& out, const fs::path& dir,
-                    int frames, double pitch, int res) {
+void WriteTurntable(model::HeadRenderer& renderer, const model::GeneratorOutput& out,
+                    const fs::path& dir, int frames, double pitch, int res) {
   const fs::path frames_dir = dir / "turntable";
   fs::create_directories(frames_dir);
   RemoveStaleTemps(frames_dir);  // a killed run's frames
@@ -89,7 +90,7 @@ void RenderOptions::Check() const {
   GH_CHECK_OPTION(turntable >= 0 && turntable <= 3600, "turntable", "must lie in [0, 3600] frames");
   GH_CHECK_OPTION(cfg >= -1.0 && cfg <= 3.0, "cfg", "must lie in [-1, 3]");
   ParseSeedList(seeds, "seeds");
-  ParseNumberList(yaws, "yaws");
+  model::ParseNumberList(yaws, "yaws");
   eval::MetricsOptionsOf(*this).Check();
 }
 
@@ -97,8 +98,8 @@ void Render::Run(const RenderOptions& o) {
   Timer timer;
   LogHeading("render");
   const auto seeds = ParseSeedList(o.seeds, "seeds");
-  const auto yaws = ParseNumberList(o.yaws, "yaws");
-  HeadRenderer renderer(o.network, o.device, o.threads);
+  const auto yaws = model::ParseNumberList(o.yaws, "yaws");
+  model::HeadRenderer renderer(o.network, o.device, o.threads);
   LogInfo("snapshot %s", renderer.snapshot().c_str());
   const fs::path out_dir(o.out);
   RequireWritableDir(out_dir, "out");

@@ -21,7 +21,7 @@ namespace {
 // --ply or --viewer its Gaussians) under `dir`, and adds its RGB views to the grid.
 class SwapGrid {
  public:
-  SwapGrid(const SwapOptions& o, HeadRenderer& renderer, const fs::path& dir,
+  SwapGrid(const SwapOptions& o, model::HeadRenderer& renderer, const fs::path& dir,
            const std::vector<double>& yaws, std::vector<io::ViewerHead>* viewer_heads)
       : o_(o), renderer_(renderer), dir_(dir), yaws_(yaws), viewer_heads_(viewer_heads) {
     for (double yaw : yaws) cams_.push_back(OrbitCamera(yaw, o.pitch));
@@ -74,7 +74,7 @@ class SwapGrid {
 
  private:
   const SwapOptions& o_;
-  HeadRenderer& renderer_;
+  model::HeadRenderer& renderer_;
   fs::path dir_;
   std::vector<double> yaws_;
   std::vector<Camera> cams_;
@@ -100,10 +100,10 @@ void SwapOptions::Check() const {
   CheckViewOptions(*this);
   GH_CHECK_OPTION(face_seed >= 0, "face_seed", "must be >= 0");
   GH_CHECK_OPTION(hair_seed >= 0, "hair_seed", "must be >= 0");
-  for (double w : ParseNumberList(cfg, "cfg")) {
+  for (double w : model::ParseNumberList(cfg, "cfg")) {
     GH_CHECK_OPTION(w >= -1.0 && w <= 3.0, "cfg", "factors must lie in [-1, 3]");
   }
-  ParseNumberList(yaws, "yaws");
+  model::ParseNumberList(yaws, "yaws");
   GH_CHECK_OPTION(interpolate.empty() || interpolate == "hair" || interpolate == "face",
                   "interpolate", "must be hair or face");
   GH_CHECK_OPTION(steps >= 2 && steps <= 64, "steps", "must lie in [2, 64]");
@@ -113,9 +113,9 @@ void SwapOptions::Check() const {
 void Swap::Run(const SwapOptions& o) {
   Timer timer;
   LogHeading("swap");
-  HeadRenderer renderer(o.network, o.device, o.threads);
-  const auto omegas = ParseNumberList(o.cfg, "cfg");
-  const auto yaws = ParseNumberList(o.yaws, "yaws");
+  model::HeadRenderer renderer(o.network, o.device, o.threads);
+  const auto omegas = model::ParseNumberList(o.cfg, "cfg");
+  const auto yaws = model::ParseNumberList(o.yaws, "yaws");
   const fs::path out_dir(o.out);
   RequireWritableDir(out_dir, "out");
   RemoveStaleTemps(out_dir);  // a killed run's temporaries

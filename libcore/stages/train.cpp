@@ -29,7 +29,7 @@ model::SnapshotEvaluation HeldOutFidelity(const TrainOptions& o) {
       LogInfo("fidelity set: %zu held-out subjects x %d cameras (%s)", set.seeds.size(),
               set.cameras, FormatDuration(timer.Seconds()).c_str());
     }
-    HeadRenderer renderer(g_ema, device);
+    model::HeadRenderer renderer(g_ema, device);
     Json line;
     line["metric"] = "fidelity";
     line["results"] = (*evaluation)->Evaluate(renderer);

@@ -27,8 +27,8 @@ teacher::TeacherRender MakeTeacher() {
   return t;
 }
 
-HeadView AsStudent(const teacher::TeacherRender& t) {
-  HeadView v;
+model::HeadView AsStudent(const teacher::TeacherRender& t) {
+  model::HeadView v;
   v.rgb = t.rgb;
   v.seg = t.seg;
   return v;
@@ -57,7 +57,7 @@ TEST(FidelityAccumulator, AStudentDrawingTheTeacherScoresPerfectly) {
 
 TEST(FidelityAccumulator, ErrorsLandInTheirRegionsAndTheBaselineIsScoredAlike) {
   const teacher::TeacherRender t = MakeTeacher();
-  HeadView v = AsStudent(t);
+  model::HeadView v = AsStudent(t);
   // The student draws one more row of hair below the teacher's (spill), coloured like the hair.
   for (int x = kSize / 2; x < kSize; ++x) {
     v.seg.at(12, x) = 2;
@@ -83,8 +83,8 @@ TEST(FidelityAccumulator, ErrorsLandInTheirRegionsAndTheBaselineIsScoredAlike) {
 
 TEST(FidelityAccumulator, ASwapThatRecoloursTheHairChangesTheHairOnly) {
   const teacher::TeacherRender t = MakeTeacher();
-  const HeadView v = AsStudent(t);
-  HeadView swapped = v;
+  const model::HeadView v = AsStudent(t);
+  model::HeadView swapped = v;
   for (int y = 4; y < 12; ++y) {
     for (int x = kSize / 2; x < kSize; ++x) {
       for (int c = 0; c < 3; ++c) swapped.rgb.at(y, x, c) = 0.1f;

@@ -41,7 +41,7 @@ TEST(CudaApp, SnapshotRendersTheSameOnBothDevices) {
     stages::Train::Run(o);
     const std::string snapshot = model::FindLatestSnapshot(o.out);
     ASSERT_FALSE(snapshot.empty());
-    HeadRenderer cpu(snapshot, "cpu", 2), gpu(snapshot, "cuda", 2);
+    model::HeadRenderer cpu(snapshot, "cpu", 2), gpu(snapshot, "cuda", 2);
     const std::vector<Camera> cameras = {OrbitCamera(0.0, 0.0), OrbitCamera(90.0, 10.0)};
     const auto [wh_c, wf_c] = cpu.MapSeeds({3, 5}, 0.7);
     const auto [wh_g, wf_g] = gpu.MapSeeds({3, 5}, 0.7);

@@ -186,7 +186,7 @@ TEST_F(AppTest, SwapWithTheSameSeedEqualsRenderAndCfgChangesOnlyTheHair) {
   EXPECT_EQ(a.data, b.data);
 
   // omega = 0 and omega = 1: the face Gaussians are the same, the hair ones are not.
-  HeadRenderer renderer(r.network, "cpu", 1);
+  model::HeadRenderer renderer(r.network, "cpu", 1);
   auto [w_hair, w_face] = renderer.MapSeeds({7}, 0.7);
   auto out0 = renderer.Synthesize(w_hair, w_face, 0.0);
   auto out1 = renderer.Synthesize(w_hair, w_face, 1.0);

@@ -168,8 +168,12 @@ TEST(TexelMap, HalfSquareKeepsOnlyFullyCoveredTexels) {
   for (int r = 0; r < t; ++r) {
     for (int c = 0; c < t; ++c) {
       float cov = map.coverage[r * t + c];
-      if (c > r) EXPECT_FLOAT_EQ(cov, 1.0f) << r << " " << c;
-      if (c < r) EXPECT_FLOAT_EQ(cov, 0.0f) << r << " " << c;
+      if (c > r) {
+        EXPECT_FLOAT_EQ(cov, 1.0f) << r << " " << c;
+      }
+      if (c < r) {
+        EXPECT_FLOAT_EQ(cov, 0.0f) << r << " " << c;
+      }
       if (c == r) {  // the diagonal cuts these texels in half
         EXPECT_GT(cov, 0.3f);
         EXPECT_LT(cov, 0.8f);

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/cuda_check.cuh"
 #include "geom/cuda/mesh_raster_cuda.h"
 #include "geom/mesh_raster_math.h"
 
@@ -13,20 +14,8 @@ namespace gh::geom::cuda {
 
 constexpr double kMinDepth = 1e-8;  // kRasterMinDepth (base/raster.h)
 
-inline void Check(cudaError_t status, const char* what, const char* file, int line) {
-  if (status != cudaSuccess) {
-    throw std::runtime_error(std::string(what) + " failed at " + file + ":" + std::to_string(line) +
-                             ": " + cudaGetErrorString(status));
-  }
-}
-#define GH_MESH_CUDA_CHECK(expr) ::gh::geom::cuda::Check((expr), #expr, __FILE__, __LINE__)
-#define GH_MESH_CHECK_LAUNCH(name) \
-  ::gh::geom::cuda::Check(cudaGetLastError(), "launch of " name, __FILE__, __LINE__)
-
-inline cudaStream_t AsStream(void* stream) { return static_cast<cudaStream_t>(stream); }
-inline unsigned BlocksFor(int64_t n, int threads) {
-  return static_cast<unsigned>((n + threads - 1) / threads);
-}
+using gh::cuda::AsStream;
+using gh::cuda::BlocksFor;
 
 // cam [3] = the rigid cam_from_world m (row-major 4x4) applied to the world point p [3].
 __device__ inline void CamFromWorld(const double* m, const double* p, double cam[3]) {

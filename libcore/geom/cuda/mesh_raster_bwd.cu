@@ -89,7 +89,7 @@ void EdgeGradients(const MeshShape& shape, const double* screen, const int64_t* 
   if (pairs <= 0) return;
   EdgeGradientsKernel<<<BlocksFor(pairs, kThreads), kThreads, 0, AsStream(stream)>>>(
       shape, screen, faces, face_ids, image, grad_image, grad_screen);
-  GH_MESH_CHECK_LAUNCH("EdgeGradientsKernel");
+  GH_CUDA_CHECK_LAUNCH("EdgeGradientsKernel");
 }
 
 void ChainToWorld(const MeshShape& shape, const double* vertices, const double* cam_from_world,
@@ -99,7 +99,7 @@ void ChainToWorld(const MeshShape& shape, const double* vertices, const double* 
   if (n == 0) return;
   ChainToWorldKernel<<<BlocksFor(n, kThreads), kThreads, 0, AsStream(stream)>>>(
       shape, vertices, cam_from_world, k_pixels, grad_screen, grad_vertices);
-  GH_MESH_CHECK_LAUNCH("ChainToWorldKernel");
+  GH_CUDA_CHECK_LAUNCH("ChainToWorldKernel");
 }
 
 }  // namespace gh::geom::cuda

@@ -154,7 +154,7 @@ void ProjectVertices(const MeshShape& shape, const double* vertices, const doubl
   if (n == 0) return;
   ProjectVerticesKernel<<<BlocksFor(n, kThreads), kThreads, 0, AsStream(stream)>>>(
       shape, vertices, cam_from_world, k_pixels, screen);
-  GH_MESH_CHECK_LAUNCH("ProjectVerticesKernel");
+  GH_CUDA_CHECK_LAUNCH("ProjectVerticesKernel");
 }
 
 void RasterizeLabels(const MeshShape& shape, const double* screen, const int64_t* faces,
@@ -164,19 +164,19 @@ void RasterizeLabels(const MeshShape& shape, const double* screen, const int64_t
   if (pixels == 0) return;
   const cudaStream_t s = AsStream(stream);
   InitKernel<<<BlocksFor(pixels, kThreads), kThreads, 0, s>>>(pixels, zbuffer, face_ids);
-  GH_MESH_CHECK_LAUNCH("InitKernel");
+  GH_CUDA_CHECK_LAUNCH("InitKernel");
   const int64_t work = shape.batch * shape.num_faces;
   if (work > 0) {
     ZBufferKernel<0>
         <<<BlocksFor(work, kThreads), kThreads, 0, s>>>(shape, screen, faces, zbuffer, face_ids);
-    GH_MESH_CHECK_LAUNCH("ZBufferKernel<0>");
+    GH_CUDA_CHECK_LAUNCH("ZBufferKernel<0>");
     ZBufferKernel<1>
         <<<BlocksFor(work, kThreads), kThreads, 0, s>>>(shape, screen, faces, zbuffer, face_ids);
-    GH_MESH_CHECK_LAUNCH("ZBufferKernel<1>");
+    GH_CUDA_CHECK_LAUNCH("ZBufferKernel<1>");
   }
   LabelKernel<<<BlocksFor(pixels, kThreads), kThreads, 0, s>>>(pixels, face_labels, face_ids,
                                                                image);
-  GH_MESH_CHECK_LAUNCH("LabelKernel");
+  GH_CUDA_CHECK_LAUNCH("LabelKernel");
 }
 
 }  // namespace gh::geom::cuda

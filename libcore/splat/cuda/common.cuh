@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/cuda_check.cuh"
 #include "base/host_device.h"
 #include "splat/cuda/splat_cuda.h"
 #include "splat/projection_math.h"
@@ -14,20 +15,8 @@
 
 namespace gh::splat::cuda {
 
-inline void Check(cudaError_t status, const char* what, const char* file, int line) {
-  if (status != cudaSuccess) {
-    throw std::runtime_error(std::string(what) + " failed at " + file + ":" + std::to_string(line) +
-                             ": " + cudaGetErrorString(status));
-  }
-}
-#define GH_CUDA_CHECK(expr) ::gh::splat::cuda::Check((expr), #expr, __FILE__, __LINE__)
-#define GH_CUDA_CHECK_LAUNCH(name) \
-  ::gh::splat::cuda::Check(cudaGetLastError(), "launch of " name, __FILE__, __LINE__)
-
-inline cudaStream_t AsStream(void* stream) { return static_cast<cudaStream_t>(stream); }
-inline unsigned BlocksFor(int64_t n, int threads) {
-  return static_cast<unsigned>((n + threads - 1) / threads);
-}
+using gh::cuda::AsStream;
+using gh::cuda::BlocksFor;
 
 template <typename T>
 struct M3 {
