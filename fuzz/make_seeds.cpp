@@ -61,12 +61,12 @@ int main(int argc, char** argv) {
   gh::Json manifest = gh::io::MakeManifest(gh::io::kCaptureFormat);
   manifest["cameras"] = {"c0", "c1"};
   gh::WriteJsonAtomic(dir("manifest") / "manifest.json", manifest);
-  std::vector<gh::DatasetEntry> entries(2);
+  std::vector<gh::io::DatasetEntry> entries(2);
   entries[0].image = "images/000000.png";
   entries[0].label = gh::ToLabel(gh::OrbitCamera(0.0, 0.0));
   entries[1].image = "images/000001.png";
   entries[1].label = gh::ToLabel(gh::OrbitCamera(90.0, 10.0));
-  gh::WriteJsonAtomic(dir("dataset_json") / "dataset.json", gh::Eg3dLabelsJson(entries));
+  gh::WriteJsonAtomic(dir("dataset_json") / "dataset.json", gh::io::Eg3dLabelsJson(entries));
   // The model targets' inputs start with a byte that says what the rest is (model_fuzz.cpp).
   auto seed = [&](const char* target, const std::string& name, char head, const std::string& body) {
     std::ofstream(dir(target) / name, std::ios::binary) << head << body;

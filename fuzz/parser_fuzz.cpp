@@ -50,10 +50,10 @@ void Parse(const std::string& target, const uint8_t* data, size_t size) {
   } else if (target == "manifest") {
     gh::io::ReadManifest(WriteInput(data, size, ".json"), gh::io::kCaptureFormat);
   } else if (target == "dataset_json") {
-    const gh::Json labels = gh::ReadLabelsJson(WriteInput(data, size, ".json"));
+    const gh::Json labels = gh::io::ReadLabelsJson(WriteInput(data, size, ".json"));
     if (labels.is_object() && labels.contains("labels") && labels["labels"].is_array()) {
       for (const auto& entry : labels["labels"]) {
-        if (entry.is_array() && entry.size() == 2) gh::ParseEg3dLabel(entry[1], "fuzz", "label");
+        if (entry.is_array() && entry.size() == 2) gh::io::ParseEg3dLabel(entry[1], "fuzz", "label");
       }
     }
   }
