@@ -142,12 +142,8 @@ int main(int argc, char** argv) {
     std::vector<torch::Tensor> rgb(n), mask(n), seg(n), z(n), label(n);
     for (int e = 0; e < n; ++e) {
       gh::model::LoadEntry(dataset, e, o.image_res, &rgb[e], &mask[e], &seg[e]);
-      const auto& entry = dataset.entries[e];
-      z[e] = torch::from_blob(const_cast<float*>(dataset.latents.data() + entry.latent_row * 512),
-                              {512}, torch::kFloat)
-                 .clone();
-      label[e] =
-          torch::from_blob(const_cast<float*>(entry.label.data()), {25}, torch::kFloat).clone();
+      z[e] = gh::model::EntryLatent(dataset, e);
+      label[e] = gh::model::EntryLabel(dataset, e);
     }
     auto real_rgb = torch::stack(rgb), real_mask = torch::stack(mask), real_seg = torch::stack(seg);
     auto labels = torch::stack(label), zs = torch::stack(z);

@@ -59,14 +59,10 @@ Entries LoadEntries(const gh::io::Dataset& dataset, int n, int res) {
   std::vector<torch::Tensor> rgb(n), mask(n), seg(n), z(n), label(n);
   for (int e = 0; e < n; ++e) {
     gh::model::LoadEntry(dataset, e, res, &rgb[e], &mask[e], &seg[e]);
-    const auto& entry = dataset.entries[e];
-    z[e] = torch::from_blob(const_cast<float*>(dataset.latents.data() + entry.latent_row * 512),
-                            {512}, torch::kFloat)
-               .clone();
-    label[e] =
-        torch::from_blob(const_cast<float*>(entry.label.data()), {25}, torch::kFloat).clone();
+    z[e] = gh::model::EntryLatent(dataset, e);
+    label[e] = gh::model::EntryLabel(dataset, e);
     // The pairing train relies on: the entry's latent is its seed's.
-    const auto expected = gh::model::LatentsFromSeeds({entry.seed})[0];
+    const auto expected = gh::model::LatentsFromSeeds({dataset.entries[e].seed})[0];
     if (!torch::allclose(z[e], expected)) throw gh::Error("latent of entry " + std::to_string(e));
   }
   Entries d;

@@ -29,6 +29,17 @@ std::vector<int> BatchEntries(uint64_t seed, long step, int batch, int num_entri
   return entries;
 }
 
+torch::Tensor EntryLatent(const io::Dataset& dataset, int index) {
+  const io::DatasetEntry& entry = dataset.entries.at(index);
+  const float* row = dataset.latents.data() + static_cast<size_t>(entry.latent_row) * 512;
+  return torch::from_blob(const_cast<float*>(row), {512}, torch::kFloat).clone();
+}
+
+torch::Tensor EntryLabel(const io::Dataset& dataset, int index) {
+  const io::DatasetEntry& entry = dataset.entries.at(index);
+  return torch::from_blob(const_cast<float*>(entry.label.data()), {25}, torch::kFloat).clone();
+}
+
 void LoadEntry(const io::Dataset& dataset, int index, int resolution, torch::Tensor* rgb,
                torch::Tensor* mask, torch::Tensor* seg) {
   const io::DatasetEntry& entry = dataset.entries.at(index);
@@ -149,11 +160,8 @@ TrainBatch BatchLoader::Assemble(long step) {
         ++cache_count_;
       }
     }
-    const io::DatasetEntry& entry = dataset_.entries[e];
-    const float* row = dataset_.latents.data() + static_cast<size_t>(entry.latent_row) * 512;
-    z.push_back(torch::from_blob(const_cast<float*>(row), {512}, torch::kFloat).clone());
-    labels.push_back(
-        torch::from_blob(const_cast<float*>(entry.label.data()), {25}, torch::kFloat).clone());
+    z.push_back(EntryLatent(dataset_, e));
+    labels.push_back(EntryLabel(dataset_, e));
   }
   std::vector<torch::Tensor> rolled;
   for (int i = 0; i < slice_count_; ++i) {

@@ -30,6 +30,11 @@ struct TrainBatch {
 void LoadEntry(const io::Dataset& dataset, int index, int resolution, torch::Tensor* rgb,
                torch::Tensor* mask, torch::Tensor* seg);
 
+// The latent z [512] and the camera label [25] of entry `index` (copies): the pair train gives
+// the generator for the entry's image.
+torch::Tensor EntryLatent(const io::Dataset& dataset, int index);
+torch::Tensor EntryLabel(const io::Dataset& dataset, int index);
+
 // The dataset entries of step `step` (uniform with replacement).
 std::vector<int> BatchEntries(uint64_t seed, long step, int batch, int num_entries);
 

@@ -6,6 +6,7 @@
 
 #include "fixture.h"
 #include "io/dataset.h"
+#include "model/data.h"
 #include "model/train.h"
 #include "test_util.h"
 
@@ -30,14 +31,11 @@ double SkinLumaCorrelation(Generator& g, const io::Dataset& data) {
   torch::NoGradGuard no_grad;
   std::vector<torch::Tensor> z, labels;
   std::vector<float> teacher;
-  for (const auto& entry : data.entries) {
-    z.push_back(torch::from_blob(const_cast<float*>(data.latents.data() + entry.latent_row * 512),
-                                 {512}, torch::kFloat)
-                    .clone());
-    labels.push_back(
-        torch::from_blob(const_cast<float*>(entry.label.data()), {25}, torch::kFloat).clone());
+  for (int e = 0; e < static_cast<int>(data.entries.size()); ++e) {
+    z.push_back(EntryLatent(data, e));
+    labels.push_back(EntryLabel(data, e));
     for (const Json& subject : data.manifest.at("subjects")) {
-      if (subject.at("seed").get<uint32_t>() == entry.seed)
+      if (subject.at("seed").get<uint32_t>() == data.entries[e].seed)
         teacher.push_back(Luma(subject.at("style").at("skin_rgb").get<std::vector<double>>()));
     }
   }
