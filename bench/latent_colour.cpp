@@ -37,7 +37,8 @@ struct Args {
   double ema_kimg = 0.0;  // 0: no EMA generator scored
   double beta1 = -1.0;
   bool grad_shares = false;
-  std::string score = "render";  // --target render scored by rendered (or texel) colours
+  std::string score = "render";  // --target render: scored by rendered colours (render: in the
+                                 // teacher's regions, own: in the student's) or by texel colours
   std::string network;           // a snapshot to probe instead of training
 };
 
@@ -129,10 +130,12 @@ std::string Evaluate(Model& m, gh::model::Generator& g, const Entries& d, int64_
   control.noise_mode = gh::model::NoiseMode::kConst;
   auto gen = g->forward(z, c, a.psi_eval, control);
   torch::Tensor predicted[3];
-  if (a.target == "render" && a.score == "render") {
+  if (a.target == "render" && a.score != "texel") {
     auto [wfc, k] = gh::model::SplitCameraLabels(c);
     auto r = gh::model::RenderGenerated(g, gen, wfc, k, m.o.image_res, false);
-    for (int l : {1, 2}) predicted[l] = RegionColour(r.rgb, d.seg.narrow(0, first, n), l).first;
+    // "render": in the teacher's regions; "own": in the student's (as the fidelity metric).
+    auto regions = a.score == "own" ? r.seg.argmax(1) : d.seg.narrow(0, first, n);
+    for (int l : {1, 2}) predicted[l] = RegionColour(r.rgb, regions, l).first;
   } else {
     for (int l : {1, 2}) predicted[l] = BranchColour(gen, l);
   }
