@@ -53,7 +53,8 @@ void Parse(const std::string& target, const uint8_t* data, size_t size) {
     const gh::Json labels = gh::io::ReadLabelsJson(WriteInput(data, size, ".json"));
     if (labels.is_object() && labels.contains("labels") && labels["labels"].is_array()) {
       for (const auto& entry : labels["labels"]) {
-        if (entry.is_array() && entry.size() == 2) gh::io::ParseEg3dLabel(entry[1], "fuzz", "label");
+        if (entry.is_array() && entry.size() == 2)
+          gh::io::ParseEg3dLabel(entry[1], "fuzz", "label");
       }
     }
   }

@@ -313,18 +313,18 @@ void CheckModuleArchive(const std::string& path, const std::string& bytes,
   std::map<std::string, std::vector<std::string>> classes;
   std::vector<std::pair<std::string, std::vector<std::string>>> pickles;
   for (const ZipRecord& r : records) {
-    const std::string body = RecordBytes(bytes, r);
     const size_t code = r.name.find("/code/");
     const auto ends_with = [&](const std::string& suffix) {
       return r.name.size() >= suffix.size() &&
              r.name.compare(r.name.size() - suffix.size(), suffix.size(), suffix) == 0;
     };
     if (ends_with(".pkl")) {
+      const std::string body = RecordBytes(bytes, r);
       pickles.emplace_back(r.name, PickleGlobals(path, r.name, body.data(), body.size()));
     } else if (code != std::string::npos && ends_with(".py")) {
       std::string qualified = r.name.substr(code + 6, r.name.size() - code - 9);
       for (char& c : qualified) c = c == '/' ? '.' : c;
-      classes[qualified + ".Module"] = ClassReferences(path, r.name, body);
+      classes[qualified + ".Module"] = ClassReferences(path, r.name, RecordBytes(bytes, r));
     }
   }
   for (const auto& [record, globals] : pickles) {
