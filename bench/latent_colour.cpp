@@ -9,7 +9,7 @@
 //   latent_colour --data DIR --templates DIR --pca DIR --profile JSON [--target texture|render]
 //                 [--train all|mapping|synthesis|torgb] [--steps 600] [--batch B] [--lr L]
 //                 [--entries N] [--held 128] [--swap-prob P] [--face-drop P] [--psi-eval X]
-//                 [--mapping-lr-mult M] [--ema-kimg K] [--threads 1]
+//                 [--mapping-lr-mult M] [--z-dim Z] [--ema-kimg K] [--threads 1]
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -36,6 +36,7 @@ struct Args {
   double lr = -1.0, swap_prob = 0.0, face_drop = 0.0, psi_eval = 1.0, mapping_lr_mult = -1.0;
   double ema_kimg = 0.0;  // 0: no EMA generator scored
   double beta1 = -1.0;
+  int z_dim = 0;  // > 0: the profile's z_dim replaced
   bool grad_shares = false;
   std::string score = "render";  // --target render: scored by rendered colours (render: in the
                                  // teacher's regions, own: in the student's) or by texel colours
@@ -272,6 +273,7 @@ int Run(const Args& a) {
   Model m;
   gh::model::from_json(gh::ReadConfigFile(a.profile), m.o);
   if (a.mapping_lr_mult > 0) m.o.mapping_lr_mult = a.mapping_lr_mult;
+  if (a.z_dim > 0) m.o.z_dim = a.z_dim;
   const double lr = a.lr > 0 ? a.lr : m.o.g_lr;
   if (a.beta1 >= 0) m.o.adam_beta1 = a.beta1;
   const int batch = a.batch > 0 ? a.batch : m.o.batch;
@@ -338,6 +340,7 @@ int main(int argc, char** argv) {
     if (key == "--profile") a.profile = value;
     if (key == "--target") a.target = value;
     if (key == "--train") a.train = value;
+    if (key == "--z-dim") a.z_dim = std::stoi(value);
     if (key == "--steps") a.steps = std::atoi(value.c_str());
     if (key == "--batch") a.batch = std::atoi(value.c_str());
     if (key == "--entries") a.entries = std::atoi(value.c_str());

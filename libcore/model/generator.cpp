@@ -4,6 +4,7 @@
 
 #include "base/camera.h"
 #include "base/error.h"
+#include "base/rng.h"
 #include "geom/mesh_raster.h"
 #include "splat/render.h"
 #include "templates/texel_map.h"
@@ -223,7 +224,9 @@ GeneratorImpl::GeneratorImpl(const GeneratorConfig& config, const GeneratorAsset
 
 void GeneratorImpl::Build() {
   const GeneratorConfig& c = config_;
-  GH_CHECK_OPTION(c.w_dim > 0 && c.z_dim > 0, "w_dim", "must be positive");
+  GH_CHECK_OPTION(c.w_dim > 0, "w_dim", "must be positive");
+  GH_CHECK_OPTION(c.z_dim > 0 && c.z_dim <= kLatentDim, "z_dim",
+                  "must lie in [1, " + std::to_string(kLatentDim) + "]");
   GH_CHECK_OPTION(c.scale_cap_mm > 0.0, "scale_cap_mm", "must be positive");
   GH_CHECK_OPTION(c.opacity_init > 0.0 && c.opacity_init < 1.0, "opacity_init",
                   "must lie in (0, 1)");
@@ -280,7 +283,10 @@ void GeneratorImpl::Build() {
 
 std::pair<torch::Tensor, torch::Tensor> GeneratorImpl::Map(const torch::Tensor& z,
                                                            const torch::Tensor& c, double psi) {
-  auto w = mapping->forward(z, c, psi);
+  // Latents are the teacher's, kLatentDim wide; the mapping reads their first z_dim.
+  if (z.dim() != 2 || z.size(1) < config_.z_dim)
+    throw Error("Generator::Map: z must be [B, >= " + std::to_string(config_.z_dim) + "]");
+  auto w = mapping->forward(z.size(1) == config_.z_dim ? z : z.narrow(1, 0, config_.z_dim), c, psi);
   return {w.index({Slice(), Slice(0, config_.w_dim)}),
           w.index({Slice(), Slice(config_.w_dim, 2 * config_.w_dim)})};
 }

@@ -11,6 +11,7 @@ namespace gh::model {
 
 GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& o) {
   GeneratorConfig c;
+  c.z_dim = o.z_dim;
   c.w_dim = o.w_dim;
   c.mapping_layers = o.mapping_layers;
   c.mapping_lr_mult = o.mapping_lr_mult;

@@ -26,6 +26,7 @@ namespace gh::model {
 
 // Generator architecture (see GeneratorConfig).
 #define GH_TRAIN_GENERATOR_OPTIONS(X)                                                              \
+  X(int, z_dim, 512, "", "latent dimensions the mapping reads: the first z_dim of the 512")        \
   X(int, w_dim, 512, "", "dimensions of each of w_hair and w_face")                                \
   X(int, mapping_layers, 2, "", "FC layers of the mapping network")                                \
   X(double, mapping_lr_mult, 0.01, "", "learning-rate multiplier of the mapping (StyleGAN: 0.01)") \

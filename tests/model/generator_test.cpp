@@ -8,6 +8,7 @@
 
 #include "base/camera.h"
 #include "base/error.h"
+#include "base/rng.h"
 #include "fixture.h"
 #include "model/losses.h"
 #include "model/train.h"
@@ -212,6 +213,35 @@ TEST_F(GeneratorTest, SameSeedSameResult) {
   // Different latents give different heads.
   auto c2 = g_->forward(LatentsFromSeeds({7, 8}), FrontLabels(2), 1.0, c);
   EXPECT_FALSE(torch::equal(a.face_texture, c2.face_texture));
+}
+
+// z_dim 64 reads the first 64 dimensions of the teacher's latent and nothing else: the rest of
+// the latent does not change the head, the first 64 do; an out-of-range z_dim is an option error.
+TEST_F(GeneratorTest, ZDimReadsTheLatentsFirstDimensionsOnly) {
+  GeneratorConfig config = TinyConfig();
+  config.z_dim = 64;
+  torch::manual_seed(11);
+  Generator narrow(config, assets_);
+  torch::NoGradGuard no_grad;
+  SynthesisControl c;
+  c.noise_mode = NoiseMode::kConst;
+  auto z = LatentsFromSeeds({5, 6});
+  auto tail_changed = z.clone(), head_changed = z.clone();
+  tail_changed.narrow(1, 64, kLatentDim - 64).normal_();
+  head_changed.narrow(1, 0, 64).normal_();
+  auto a = narrow->forward(z, FrontLabels(2), 1.0, c);
+  auto b = narrow->forward(tail_changed, FrontLabels(2), 1.0, c);
+  auto d = narrow->forward(head_changed, FrontLabels(2), 1.0, c);
+  auto first64 = narrow->forward(z.narrow(1, 0, 64).contiguous(), FrontLabels(2), 1.0, c);
+  EXPECT_TRUE(torch::equal(a.face_texture, b.face_texture));
+  EXPECT_TRUE(torch::equal(a.hair_texture, b.hair_texture));
+  EXPECT_TRUE(torch::equal(a.face_texture, first64.face_texture));
+  EXPECT_FALSE(torch::allclose(a.face_texture, d.face_texture));
+  EXPECT_THROW(narrow->forward(z.narrow(1, 0, 32), FrontLabels(2), 1.0, c), Error);
+  for (int bad : {0, kLatentDim + 1}) {
+    config.z_dim = bad;
+    EXPECT_THROW(Generator(config, assets_), OptionError) << bad;
+  }
 }
 
 // The learned per-texel textures start at zero (the network alone), receive a gradient, move the
