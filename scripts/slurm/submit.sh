@@ -7,8 +7,9 @@
 #   cd 3dgh-cpp && make -f Makefile.pipeline build
 #   PROFILE=tiny OUT=/scratch/3dgh scripts/slurm/submit.sh [--wait] [NAME=VALUE ...] [sbatch options]
 #
-#   PROFILE        configs/pipeline/$PROFILE.mk (default quick); OUT (default out/$PROFILE) and
-#                  BUILD (default build) as for the Makefile, on a file system every node sees
+#   PROFILE        a column of configs/pipeline/profiles.tsv (default quick); OUT (default
+#                  out/$PROFILE) and BUILD (default build) as for the Makefile, on a file system
+#                  every node sees
 #   GH_REPO        the project (default: the current folder)
 #   --wait         wait for every job; exit non-zero naming the stages that failed
 #   --only=A,B     submit only these stages (the outputs of the others must be there already)
@@ -28,8 +29,7 @@ repo="${GH_REPO:-$PWD}"
   die "$repo is not the 3dgh-cpp project (no Makefile.pipeline): run from it or export GH_REPO"
 repo="$(cd "$repo" && pwd)"
 PROFILE="${PROFILE:-quick}"
-[ -f "$repo/configs/pipeline/$PROFILE.mk" ] ||
-  die "PROFILE=$PROFILE: no configs/pipeline/$PROFILE.mk"
+"$repo/scripts/pipeline-profile.sh" "$PROFILE" >/dev/null || die "PROFILE=$PROFILE: unknown profile"
 abspath() { case "$1" in /*) echo "$1" ;; *) echo "$repo/$1" ;; esac; }
 OUT="$(abspath "${OUT:-out/$PROFILE}")"
 BUILD="$(abspath "${BUILD:-build}")"
