@@ -1,23 +1,26 @@
 #pragma once
-// One declaration per option. A stage lists its options once, as an X-macro of rows
-//   X(type, name, default, unit, help)
-// and from that list come the struct's fields with their defaults, the JSON read and write (the
-// JSON field and the config-file key are `name`), the command-line flag (`--name` with '-' for
-// '_'; bools get `--name` and `--no-name`) and the help line ("help [unit]", default shown):
+// One declaration per option. A stage lists its options once, in a .def file of rows
+//   GH_OPTION(type, name, default, unit, help)
+// (X-macro style, as clang declares its language options in LangOptions.def), and from that list
+// come the struct's fields with their defaults, the JSON read and write (the JSON field and the
+// config-file key are `name`), the command-line flag (`--name` with '-' for '_'; bools get
+// `--name` and `--no-name`) and the help line ("help [unit]", default shown):
 //
-//   #define GH_FIT_HAIR_OPTIONS(X) X(std::string, capture, "", "", "capture folder")
-//                                   X(int, iterations, 500, "steps", "Adam steps")
-// (one row per line, each ending in a backslash)
-//   struct FitHairOptions {
-//     GH_OPTION_FIELDS(GH_FIT_HAIR_OPTIONS)
-//     void Check() const;
-//   };
-//   GH_OPTION_JSON(FitHairOptions)
+//   geom/hair_fit_settings.def:
+//     GH_OPTION(int, iterations, 500, "steps", "Adam steps")
+//     GH_OPTION(double, lr_jacobian, 0.01, "", "Adam learning rate on J")
+//   geom/fit_hair.h:
+//     struct HairFitSettings {
+//     #define GH_OPTIONS_DEF "geom/hair_fit_settings.def"
+//     #include "base/option_fields.h"
+//     };
+//     GH_OPTION_JSON(HairFitSettings)
 //
-// `unit` is a string ("mm", "px", "" when the value has none) or Alias("--flag", "unit") where an
-// older flag spelling is kept for scripts. A group of options shared by several stages is one
-// X-macro that each stage's list expands (GH_VIEW_OPTIONS in render and swap). A default that
-// holds a comma is written in parentheses.
+// A stage's .def also holds its GH_STAGE_DEF row, and base/stage.h declares both its options
+// struct and its stage struct from it. `unit` is a string ("mm", "px", "" when the value has none)
+// or Alias("--flag", "unit") where an older flag spelling is kept for scripts. A group of options
+// shared by several lists is a .def of its own that each list #includes (stages/view_options.def
+// in render.def and swap.def). A default that holds a comma is written in parentheses.
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -38,30 +41,11 @@ struct OptionInfo {
   const char* help;
 };
 
-// The options struct's fields and VisitOptions(visitor), which calls visitor(field, OptionInfo)
-// once per option in declaration order (const and non-const).
+// What a GH_OPTION row becomes in base/option_fields.h: the options struct's field, and a call
+// visitor(field, OptionInfo) of VisitOptions (in declaration order, const and non-const).
 #define GH_OPTION_FIELD_(type, name, value, unit, help) type name = value;
 #define GH_OPTION_VISIT_(type, name, value, unit, help) \
-  visitor(name, ::gh::OptionInfo{#name, ::gh::OptionMeta(unit), help});
-#define GH_OPTION_FIELDS(LIST)                 \
-  LIST(GH_OPTION_FIELD_)                       \
-  template <typename Visitor>                  \
-  void VisitOptions(Visitor&& visitor) {       \
-    LIST(GH_OPTION_VISIT_)                     \
-  }                                            \
-  template <typename Visitor>                  \
-  void VisitOptions(Visitor&& visitor) const { \
-    LIST(GH_OPTION_VISIT_)                     \
-  }
-
-// A stage's options struct from its option list, with its Check() (OptionError naming the field),
-// and its JSON.
-#define GH_OPTIONS_STRUCT(Type, LIST) \
-  struct Type {                       \
-    GH_OPTION_FIELDS(LIST)            \
-    void Check() const;               \
-  };                                  \
-  GH_OPTION_JSON(Type)
+  visitor(self.name, ::gh::OptionInfo{#name, ::gh::OptionMeta(unit), help});
 
 // What the tools' front (tools/common/tool_main.h) needs of a stage, inside the stage's struct:
 // its options type, its name (the tool or subcommand) and its one-line summary.

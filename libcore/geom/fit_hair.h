@@ -15,26 +15,10 @@
 
 namespace gh::geom {
 
-// Flip barrier on the solved mesh: r = deformed face area projected on the template normal /
-// template area (r <= 0 is a flipped face). It acts on the realised mesh because that is where
-// flips are counted (the Poisson solve matches J only in least squares); it is zero for healthy
-// faces, so IoU is not traded away, and the small margin still lets faces shrink where the
-// template is longer than the hair (short styles).
-#define GH_HAIR_FIT_SETTINGS(X)                                                                   \
-  X(int, iterations, 500, "steps", "Adam steps")                                                  \
-  X(int, render_size, 192, "px", "longest side of the images the loss compares")                  \
-  X(int, max_views, 0, "cameras", "cameras used (evenly spread over the capture), 0 = all")       \
-  X(double, lr_jacobian, 0.01, "", "Adam learning rate on J")                                     \
-  X(double, lr_translation, 0.002, "world units", "Adam learning rate on t")                      \
-  X(double, identity_weight, 0.05, "", "weight of mean((J - I)^2)")                               \
-  X(double, normal_weight, 1.0, "", "weight of mean(|(J - I) n|^2), the part images cannot see")  \
-  X(double, flip_weight, 10.0, "", "weight of the barrier mean(max(0, flip_margin - r)^2)")       \
-  X(double, flip_margin, 0.1, "", "area ratio r below which a face is pushed back (0 = flipped)") \
-  X(double, smooth_weight, 0.0, "", "weight of mean |J_a - J_b|^2 over edge-sharing faces")       \
-  X(int, log_every, 50, "iterations", "iterations between progress lines")
-
+// The fit's settings (also options of fit-hair): the rows of geom/hair_fit_settings.def.
 struct HairFitSettings {
-  GH_OPTION_FIELDS(GH_HAIR_FIT_SETTINGS)
+#define GH_OPTIONS_DEF "geom/hair_fit_settings.def"
+#include "base/option_fields.h"
 };
 GH_OPTION_JSON(HairFitSettings)
 

@@ -8,15 +8,9 @@
 
 namespace gh::stages {
 
-#define GH_MERGE_OPTIONS(X)                                                \
-  X(std::vector<std::string>, inputs, {}, "", "shard folders (any order)") \
-  X(std::string, out, "", "", "output folder (must not exist)")
-
-GH_OPTIONS_STRUCT(MergeOptions, GH_MERGE_OPTIONS);
-
-struct Merge {
-  GH_STAGE(MergeOptions, "merge", "join teacher shards into one dataset");
-  static void Run(const Options& options);
-};
+// struct MergeOptions (fields, VisitOptions, Check()) and struct Merge (Run()), from the rows of
+// stages/merge.def.
+#define GH_STAGE_FILE "stages/merge.def"
+#include "base/stage.h"
 
 }  // namespace gh::stages

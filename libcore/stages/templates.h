@@ -7,18 +7,9 @@
 
 namespace gh::stages {
 
-#define GH_TEMPLATES_OPTIONS(X)                                                    \
-  X(std::string, out, "out/templates", "",                                         \
-    "output folder: face.obj, hair.obj, manifest.json, preview.png")               \
-  X(int, texture_res, 256, "texels", "texels per side used to report UV coverage") \
-  X(int, preview_res, 384, "px", "pixels per side of each preview view")           \
-  X(bool, preview, true, "", "write preview.png")
-
-GH_OPTIONS_STRUCT(TemplatesOptions, GH_TEMPLATES_OPTIONS);
-
-struct Templates {
-  GH_STAGE(TemplatesOptions, "templates", "procedural face and hair template meshes");
-  static void Run(const Options& options);
-};
+// struct TemplatesOptions (fields, VisitOptions, Check()) and struct Templates (Run()), from the
+// rows of stages/templates.def.
+#define GH_STAGE_FILE "stages/templates.def"
+#include "base/stage.h"
 
 }  // namespace gh::stages

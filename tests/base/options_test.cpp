@@ -8,16 +8,9 @@
 namespace gh {
 namespace {
 
-#define GH_TEST_OPTIONS(X)                                     \
-  X(std::string, out, "out/x", "", "output folder")            \
-  X(int, iterations, 500, "steps", "Adam steps")               \
-  X(double, radius_mm, 2.5, "mm", "radius")                    \
-  X(bool, preview, true, "", "write preview.png")              \
-  X(std::vector<std::string>, inputs, {}, "", "input folders") \
-  X(std::string, template_mesh, "", Alias("--template"), "template mesh")
-
 struct TestOptions {
-  GH_OPTION_FIELDS(GH_TEST_OPTIONS)
+#define GH_OPTIONS_DEF "base/options_test.def"
+#include "base/option_fields.h"
 };
 GH_OPTION_JSON(TestOptions)
 
