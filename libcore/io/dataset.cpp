@@ -37,13 +37,9 @@ double Printable(float v) {
 }  // namespace
 
 Json Eg3dLabelsJson(const std::vector<DatasetEntry>& entries) {
-  Json labels = Json::array();
-  for (const DatasetEntry& e : entries) {
-    Json values = Json::array();
-    for (float v : e.label) values.push_back(Printable(v));
-    labels.push_back(Json::array({e.image, values}));
-  }
-  return Json{{"labels", labels}};
+  return Json{{"labels", JsonArrayOf(entries, [](const DatasetEntry& e) {
+                 return Json::array({e.image, JsonArrayOf(e.label, Printable)});
+               })}};
 }
 
 CameraLabel ParseEg3dLabel(const Json& value, const std::string& source, const std::string& what) {
@@ -94,15 +90,13 @@ Json MakeDatasetManifest(int resolution, const Json& teacher, const Json& shard,
   m["teacher"] = teacher;
   m["shard"] = shard;
   m["subjects"] = subjects;
-  Json list = Json::array();
-  for (const DatasetEntry& e : entries) {
-    list.push_back({{"image", e.image},
-                    {"latent_row", e.latent_row},
-                    {"seed", e.seed},
-                    {"yaw_deg", e.yaw_deg},
-                    {"pitch_deg", e.pitch_deg}});
-  }
-  m["entries"] = list;
+  m["entries"] = JsonArrayOf(entries, [](const DatasetEntry& e) {
+    return Json{{"image", e.image},
+                {"latent_row", e.latent_row},
+                {"seed", e.seed},
+                {"yaw_deg", e.yaw_deg},
+                {"pitch_deg", e.pitch_deg}};
+  });
   return m;
 }
 

@@ -84,17 +84,15 @@ void WriteViewer(const fs::path& out_dir, const std::string& tool, const std::st
       {"intrinsics", std::vector<float>(label.begin() + 16, label.end())},
       {"pivot", {0.0, 0.0, 0.0}},
       {"convention", "OpenCV camera (x right, y down, z forward), world +y up, normalised K"}};
-  Json list = Json::array();
-  for (const ViewerHead& h : heads) {
-    list.push_back({{"title", h.title},
-                    {"face_seed", h.face_seed},
-                    {"hair_seed", h.hair_seed},
-                    {"omega", h.omega},
-                    {"all", UrlFrom(page_dir, h.all_ply)},
-                    {"face", UrlFrom(page_dir, h.face_ply)},
-                    {"hair", UrlFrom(page_dir, h.hair_ply)}});
-  }
-  manifest["heads"] = list;
+  manifest["heads"] = JsonArrayOf(heads, [&](const ViewerHead& h) {
+    return Json{{"title", h.title},
+                {"face_seed", h.face_seed},
+                {"hair_seed", h.hair_seed},
+                {"omega", h.omega},
+                {"all", UrlFrom(page_dir, h.all_ply)},
+                {"face", UrlFrom(page_dir, h.face_ply)},
+                {"hair", UrlFrom(page_dir, h.hair_ply)}};
+  });
   WriteJsonAtomic(page_dir / "heads.json", manifest);
   LogInfo(
       "viewer: %s (%zu heads). To look: python3 -m http.server -d %s 8000, then open "

@@ -17,11 +17,27 @@ Rgb Lerp(const Rgb& a, const Rgb& b, double t) {
   return {a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t};
 }
 // Piecewise-linear palette lookup, t in [0, 1].
-Rgb Palette(const std::vector<Rgb>& stops, double t) {
-  t = Clamp(t, 0.0, 1.0) * (stops.size() - 1);
-  const size_t i = std::min(stops.size() - 2, static_cast<size_t>(t));
+template <size_t N>
+Rgb Palette(const Rgb (&stops)[N], double t) {
+  static_assert(N >= 2, "a palette has two stops or more");
+  t = Clamp(t, 0.0, 1.0) * (N - 1);
+  const size_t i = std::min(N - 2, static_cast<size_t>(t));
   return Lerp(stops[i], stops[i + 1], t - i);
 }
+
+// The palettes' stops, t = 0 first: skin from light to dark, eyes and hair from dark to light.
+constexpr Rgb kSkinStops[] = {
+    {0.96, 0.80, 0.70}, {0.87, 0.66, 0.53}, {0.70, 0.49, 0.36}, {0.45, 0.29, 0.20}};
+constexpr Rgb kEyeStops[] = {{0.13, 0.07, 0.035},
+                             {0.30, 0.17, 0.07},
+                             {0.42, 0.34, 0.16},
+                             {0.30, 0.42, 0.28},
+                             {0.32, 0.47, 0.66}};
+constexpr Rgb kHairStops[] = {{0.035, 0.03, 0.028},
+                              {0.12, 0.075, 0.045},
+                              {0.27, 0.17, 0.09},
+                              {0.50, 0.36, 0.21},
+                              {0.80, 0.66, 0.42}};
 
 }  // namespace
 
@@ -47,25 +63,14 @@ TeacherStyle StyleFromLatent(const std::vector<double>& z) {
 
   // Colours: skin tone from light to dark; eyes and hair biased darker for darker skin.
   const double skin_t = Phi(z[10]);
-  s.skin_rgb = Palette(
-      {{0.96, 0.80, 0.70}, {0.87, 0.66, 0.53}, {0.70, 0.49, 0.36}, {0.45, 0.29, 0.20}}, skin_t);
+  s.skin_rgb = Palette(kSkinStops, skin_t);
   const double warmth = 0.03 * z[11];
   s.skin_rgb[0] = Clamp(s.skin_rgb[0] + warmth, 0.0, 1.0);
   s.skin_rgb[2] = Clamp(s.skin_rgb[2] - warmth, 0.0, 1.0);
   const double eye_t = Phi(z[12]) * (1.0 - 0.7 * skin_t);
-  s.eye_rgb = Palette({{0.13, 0.07, 0.035},
-                       {0.30, 0.17, 0.07},
-                       {0.42, 0.34, 0.16},
-                       {0.30, 0.42, 0.28},
-                       {0.32, 0.47, 0.66}},
-                      eye_t);
+  s.eye_rgb = Palette(kEyeStops, eye_t);
   const double blond_t = Phi(z[13]) * (1.0 - 0.75 * skin_t);
-  s.hair_rgb = Palette({{0.035, 0.03, 0.028},
-                        {0.12, 0.075, 0.045},
-                        {0.27, 0.17, 0.09},
-                        {0.50, 0.36, 0.21},
-                        {0.80, 0.66, 0.42}},
-                       blond_t);
+  s.hair_rgb = Palette(kHairStops, blond_t);
   if (Phi(z[14]) < 0.06) s.hair_rgb = {0.52, 0.19, 0.07};                              // auburn
   if (Phi(z[15]) < 0.05 + 0.03 * Clamp(g, 0.0, 2.0)) s.hair_rgb = {0.58, 0.57, 0.55};  // grey
   s.brow_rgb = {s.hair_rgb[0] * 0.65, s.hair_rgb[1] * 0.65, s.hair_rgb[2] * 0.65};
