@@ -8,6 +8,7 @@
 // image (kSplatTileSize pixels square), pairs = (Gaussian, tile) pairs in all.
 #include <torch/torch.h>
 
+#include "base/error.h"
 #include "splat/render.h"
 
 namespace gh::splat {
@@ -48,6 +49,15 @@ struct Inputs {
   torch::Tensor k_norm;          // [B,3,3] intrinsics normalised by the image size
   torch::Tensor background;      // [B,C]
 };
+
+// f(T()) with T the inputs' scalar type, float or double (every pass is a template on it); an
+// Error naming `pass` for any other type.
+template <typename F>
+auto WithScalarType(const Inputs& in, const char* pass, F&& f) {
+  if (in.means.scalar_type() == torch::kFloat32) return f(float());
+  if (in.means.scalar_type() == torch::kFloat64) return f(double());
+  throw Error(std::string(pass) + ": tensors must be float32 or float64");
+}
 
 ForwardResult Forward(const Inputs& in, const splat::RasterSettings& settings);
 

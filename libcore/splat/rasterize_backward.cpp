@@ -333,13 +333,10 @@ Gradients BackwardImpl(const Inputs& in, const splat::RasterSettings& settings,
 Gradients Backward(const Inputs& in, const splat::RasterSettings& settings,
                    const ForwardState& state, const torch::Tensor& grad_features,
                    const torch::Tensor& grad_alpha, const torch::Tensor& grad_depth_sum) {
-  if (in.means.scalar_type() == torch::kFloat32) {
-    return BackwardImpl<float>(in, settings, state, grad_features, grad_alpha, grad_depth_sum);
-  }
-  if (in.means.scalar_type() == torch::kFloat64) {
-    return BackwardImpl<double>(in, settings, state, grad_features, grad_alpha, grad_depth_sum);
-  }
-  throw Error("splat::Backward: tensors must be float32 or float64");
+  return WithScalarType(in, "splat::Backward", [&](auto t) {
+    return BackwardImpl<decltype(t)>(in, settings, state, grad_features, grad_alpha,
+                                     grad_depth_sum);
+  });
 }
 
 }  // namespace gh::splat

@@ -207,9 +207,8 @@ ForwardResult ForwardImpl(const Inputs& in, const splat::RasterSettings& setting
 }  // namespace
 
 ForwardResult Forward(const Inputs& in, const splat::RasterSettings& settings) {
-  if (in.means.scalar_type() == torch::kFloat32) return ForwardImpl<float>(in, settings);
-  if (in.means.scalar_type() == torch::kFloat64) return ForwardImpl<double>(in, settings);
-  throw Error("splat::Forward: tensors must be float32 or float64");
+  return WithScalarType(in, "splat::Forward",
+                        [&](auto t) { return ForwardImpl<decltype(t)>(in, settings); });
 }
 
 }  // namespace gh::splat

@@ -164,21 +164,17 @@ Gradients BackwardImpl(const Inputs& in, const splat::RasterSettings& settings,
 }  // namespace
 
 CudaForwardResult ForwardCuda(const Inputs& in, const splat::RasterSettings& settings) {
-  if (in.means.scalar_type() == torch::kFloat32) return ForwardImpl<float>(in, settings);
-  if (in.means.scalar_type() == torch::kFloat64) return ForwardImpl<double>(in, settings);
-  throw Error("splat::ForwardCuda: tensors must be float32 or float64");
+  return WithScalarType(in, "splat::ForwardCuda",
+                        [&](auto t) { return ForwardImpl<decltype(t)>(in, settings); });
 }
 
 Gradients BackwardCuda(const Inputs& in, const splat::RasterSettings& settings,
                        const std::vector<torch::Tensor>& state, const torch::Tensor& grad_features,
                        const torch::Tensor& grad_alpha, const torch::Tensor& grad_depth_sum) {
-  if (in.means.scalar_type() == torch::kFloat32) {
-    return BackwardImpl<float>(in, settings, state, grad_features, grad_alpha, grad_depth_sum);
-  }
-  if (in.means.scalar_type() == torch::kFloat64) {
-    return BackwardImpl<double>(in, settings, state, grad_features, grad_alpha, grad_depth_sum);
-  }
-  throw Error("splat::BackwardCuda: tensors must be float32 or float64");
+  return WithScalarType(in, "splat::BackwardCuda", [&](auto t) {
+    return BackwardImpl<decltype(t)>(in, settings, state, grad_features, grad_alpha,
+                                     grad_depth_sum);
+  });
 }
 
 }  // namespace gh::splat
