@@ -10,22 +10,11 @@
 namespace gh::model {
 
 GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& o) {
-  GeneratorConfig c;
-  c.w_dim = o.w_dim;
-  c.mapping_layers = o.mapping_layers;
-  c.mapping_lr_mult = o.mapping_lr_mult;
-  c.texture_res = o.texture_res;
+  // The options that are config fields, by name (the config's JSON keeps its defaults for every
+  // key the options lack), and the synthesis channels, which the options name g_*.
+  GeneratorConfig c = Json(o).get<GeneratorConfig>();
   c.channel_base = o.g_channel_base;
   c.channel_max = o.g_channel_max;
-  c.use_noise = o.use_noise;
-  c.texture_bias = o.texture_bias;
-  c.attention_tokens = o.attention_tokens;
-  c.attention_heads = o.attention_heads;
-  c.face_offset_clamp_mm = o.face_offset_clamp_mm;
-  c.hair_offset_clamp_mm = o.hair_offset_clamp_mm;
-  c.scale_cap_mm = o.scale_cap_mm;
-  c.scale_init_mm = o.scale_init_mm;
-  c.scale_init_normal_ratio = o.scale_init_normal_ratio;
   return c;
 }
 

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <functional>
 #include <thread>
+#include <type_traits>
 
 #include "base/error.h"
 #include "cuda_skip.h"
@@ -237,6 +238,37 @@ TEST(TrainProfiles, ShippedProfilesParseAndCheck) {
     EXPECT_EQ(o.profile, name);
   }
   EXPECT_THROW(FindTrainProfile("no-such-profile"), OptionError);
+}
+
+// Every architecture option reaches the generator's config, under its own name (g_channel_base
+// and g_channel_max as channel_base and channel_max); the config's other fields keep defaults.
+TEST(GeneratorConfigFromOptions, TakesTheArchitectureOptionsAndNothingElse) {
+  TrainOptions o;
+  int n = 0;
+  o.VisitOptions([&](auto& field, const OptionInfo&) {
+    using Field = std::decay_t<decltype(field)>;
+    ++n;
+    if constexpr (std::is_same_v<Field, bool>) {
+      field = !field;
+    } else if constexpr (std::is_arithmetic_v<Field>) {
+      field = static_cast<Field>(field + n + 0.25);
+    }
+  });
+  const Json config = GeneratorConfigFromOptions(o);
+  const Json options = o;
+  const Json defaults = GeneratorConfig();
+  int from_options = 0;
+  for (const auto& [key, value] : config.items()) {
+    const std::string option = key == "channel_base" || key == "channel_max" ? "g_" + key : key;
+    if (options.contains(option)) {
+      EXPECT_EQ(value, options.at(option)) << key;
+      EXPECT_NE(value, defaults.at(key)) << key;
+      ++from_options;
+    } else {
+      EXPECT_EQ(value, defaults.at(key)) << key;
+    }
+  }
+  EXPECT_EQ(from_options, 15);
 }
 
 }  // namespace
