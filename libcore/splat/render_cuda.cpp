@@ -111,9 +111,10 @@ CudaForwardResult ForwardImpl(const Inputs& in, const splat::RasterSettings& set
   r.depth_sum = torch::empty({b, h, w}, scalar);
   torch::Tensor final_t = torch::empty({b, h, w}, scalar);
   torch::Tensor last = torch::empty({b, h, w}, i32);
-  kc::RasterizeForward<T>(shape, splat_ptr, in.features.data_ptr<T>(), in.background.data_ptr<T>(),
-                          tile_ranges.data_ptr<int32_t>(), ids_sorted.data_ptr<int32_t>(),
-                          r.features.data_ptr<T>(), r.alpha.data_ptr<T>(),
+  const kc::RasterInputs<T> raster{splat_ptr, in.features.data_ptr<T>(),
+                                   in.background.data_ptr<T>(), tile_ranges.data_ptr<int32_t>(),
+                                   ids_sorted.data_ptr<int32_t>()};
+  kc::RasterizeForward<T>(shape, raster, r.features.data_ptr<T>(), r.alpha.data_ptr<T>(),
                           r.depth_sum.data_ptr<T>(), final_t.data_ptr<T>(),
                           last.data_ptr<int32_t>(), stream);
   r.state = {splats, tile_ranges, ids_sorted, final_t, last};
@@ -143,9 +144,10 @@ Gradients BackwardImpl(const Inputs& in, const splat::RasterSettings& settings,
   Gradients out;
   out.features = torch::zeros_like(in.features);
   out.background = torch::zeros_like(in.background);
-  kc::RasterizeBackward<T>(shape, splat_ptr, in.features.data_ptr<T>(), in.background.data_ptr<T>(),
-                           state[1].data_ptr<int32_t>(), state[2].data_ptr<int32_t>(),
-                           state[3].data_ptr<T>(), state[4].data_ptr<int32_t>(),
+  const kc::RasterInputs<T> raster{splat_ptr, in.features.data_ptr<T>(),
+                                   in.background.data_ptr<T>(), state[1].data_ptr<int32_t>(),
+                                   state[2].data_ptr<int32_t>()};
+  kc::RasterizeBackward<T>(shape, raster, state[3].data_ptr<T>(), state[4].data_ptr<int32_t>(),
                            g_features.data_ptr<T>(), g_alpha.data_ptr<T>(), g_depth.data_ptr<T>(),
                            grad_screen.data_ptr<T>(), out.features.data_ptr<T>(),
                            grad_depth_g.data_ptr<T>(), out.background.data_ptr<T>(), stream);

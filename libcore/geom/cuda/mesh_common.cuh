@@ -23,6 +23,25 @@ __device__ inline void CamFromWorld(const double* m, const double* p, double cam
     cam[r] = m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3];
 }
 
+// Vertex i of a launch over the B x V vertices of every view: its view's camera (cam_from_world
+// [4,4] and k_pixels [3,3]) and the vertex in that camera's frame.
+struct CamVertex {
+  const double* m;  // cam_from_world of the view
+  const double* k;  // k_pixels of the view
+  double cam[3];
+};
+
+__device__ inline CamVertex VertexInCamera(const MeshShape& shape, const double* vertices,
+                                           const double* cam_from_world, const double* k_pixels,
+                                           int64_t i) {
+  const int64_t b = i / shape.num_vertices;
+  CamVertex v;
+  v.m = cam_from_world + 16 * b;
+  v.k = k_pixels + 9 * b;
+  CamFromWorld(v.m, vertices + 3 * i, v.cam);
+  return v;
+}
+
 struct P2 {
   double x, y, z;
 };

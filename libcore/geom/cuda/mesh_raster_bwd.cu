@@ -57,18 +57,14 @@ __global__ void ChainToWorldKernel(MeshShape shape, const double* __restrict__ v
                                    const double* __restrict__ grad_screen, double* grad_vertices) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (i >= shape.batch * shape.num_vertices) return;
-  const int64_t b = i / shape.num_vertices;
   double* gv = grad_vertices + 3 * i;
   const double gx = grad_screen[2 * i], gy = grad_screen[2 * i + 1];
   if (gx == 0.0 && gy == 0.0) {
     gv[0] = gv[1] = gv[2] = 0.0;
     return;
   }
-  const double* m = cam_from_world + 16 * b;
-  const double* k = k_pixels + 9 * b;
-  const double* v = vertices + 3 * i;
-  double p[3];
-  CamFromWorld(m, v, p);
+  const CamVertex v = VertexInCamera(shape, vertices, cam_from_world, k_pixels, i);
+  const double *m = v.m, *k = v.k, *p = v.cam;
   const double z = p[2];
   const double u = k[0] * p[0] + k[1] * p[1];
   const double w = k[3] * p[0] + k[4] * p[1];

@@ -9,14 +9,13 @@
 // Launchers queue work on `stream` and throw std::runtime_error on a CUDA error.
 #include <cstdint>
 
+#include "base/image_batch_shape.h"
+
 namespace gh::geom::cuda {
 
-struct MeshShape {
-  int64_t batch = 0;         // B
-  int64_t num_vertices = 0;  // V
-  int64_t num_faces = 0;     // F
-  int width = 0;             // W
-  int height = 0;            // H
+struct MeshShape : gh::cuda::ImageBatchShape {  // B, W, H
+  int64_t num_vertices = 0;                     // V
+  int64_t num_faces = 0;                        // F
 };
 
 // --- mesh_raster_fwd.cu ------------------------------------------------------------------------

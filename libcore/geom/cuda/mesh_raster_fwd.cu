@@ -17,12 +17,8 @@ __global__ void ProjectVerticesKernel(MeshShape shape, const double* __restrict_
                                       const double* __restrict__ k_pixels, double* screen) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (i >= shape.batch * shape.num_vertices) return;
-  const int64_t b = i / shape.num_vertices;
-  const double* m = cam_from_world + 16 * b;
-  const double* k = k_pixels + 9 * b;
-  const double* p = vertices + 3 * i;
-  double cam[3];
-  CamFromWorld(m, p, cam);
+  const CamVertex v = VertexInCamera(shape, vertices, cam_from_world, k_pixels, i);
+  const double *k = v.k, *cam = v.cam;
   const double z = cam[2];
   double* out = screen + 3 * i;
   if (z <= kMinDepth) {

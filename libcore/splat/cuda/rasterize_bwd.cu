@@ -154,28 +154,27 @@ __global__ void __launch_bounds__(kBlockPixels)
 }  // namespace
 
 template <typename T>
-void RasterizeBackward(const SplatShape& shape, const ScreenSplat<T>* splats, const T* features,
-                       const T* background, const int32_t* tile_ranges,
-                       const int32_t* tile_gaussians, const T* final_transmittance,
-                       const int32_t* last_contributor, const T* grad_features, const T* grad_alpha,
-                       const T* grad_depth_sum, T* grad_screen, T* grad_features_g, T* grad_depth_g,
-                       T* grad_background, void* stream) {
+void RasterizeBackward(const SplatShape& shape, const RasterInputs<T>& in,
+                       const T* final_transmittance, const int32_t* last_contributor,
+                       const T* grad_features, const T* grad_alpha, const T* grad_depth_sum,
+                       T* grad_screen, T* grad_features_g, T* grad_depth_g, T* grad_background,
+                       void* stream) {
   if (shape.batch == 0) return;
   const dim3 grid(shape.TilesX(), shape.TilesY(), static_cast<unsigned>(shape.batch));
   const dim3 block(kTileSize, kTileSize);
   DispatchChannels(shape.channels, [&](auto max_channels) {
     RasterizeBackwardKernel<T, decltype(max_channels)::value><<<grid, block, 0, AsStream(stream)>>>(
-        shape, splats, features, background, tile_ranges, tile_gaussians, final_transmittance,
-        last_contributor, grad_features, grad_alpha, grad_depth_sum, grad_screen, grad_features_g,
-        grad_depth_g, grad_background);
+        shape, in.splats, in.features, in.background, in.tile_ranges, in.tile_gaussians,
+        final_transmittance, last_contributor, grad_features, grad_alpha, grad_depth_sum,
+        grad_screen, grad_features_g, grad_depth_g, grad_background);
   });
   GH_CUDA_CHECK_LAUNCH("RasterizeBackwardKernel");
 }
 
 #define GH_INSTANTIATE(T)                                                                          \
-  template void RasterizeBackward<T>(const SplatShape&, const ScreenSplat<T>*, const T*, const T*, \
-                                     const int32_t*, const int32_t*, const T*, const int32_t*,     \
-                                     const T*, const T*, const T*, T*, T*, T*, T*, void*);
+  template void RasterizeBackward<T>(const SplatShape&, const RasterInputs<T>&, const T*,          \
+                                     const int32_t*, const T*, const T*, const T*, T*, T*, T*, T*, \
+                                     void*);
 GH_INSTANTIATE(float)
 GH_INSTANTIATE(double)
 #undef GH_INSTANTIATE

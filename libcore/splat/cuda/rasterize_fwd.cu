@@ -77,26 +77,23 @@ __global__ void __launch_bounds__(kBlockPixels)
 }  // namespace
 
 template <typename T>
-void RasterizeForward(const SplatShape& shape, const ScreenSplat<T>* splats, const T* features,
-                      const T* background, const int32_t* tile_ranges,
-                      const int32_t* tile_gaussians, T* out_features, T* out_alpha,
-                      T* out_depth_sum, T* final_transmittance, int32_t* last_contributor,
-                      void* stream) {
+void RasterizeForward(const SplatShape& shape, const RasterInputs<T>& in, T* out_features,
+                      T* out_alpha, T* out_depth_sum, T* final_transmittance,
+                      int32_t* last_contributor, void* stream) {
   if (shape.batch == 0) return;
   const dim3 grid(shape.TilesX(), shape.TilesY(), static_cast<unsigned>(shape.batch));
   const dim3 block(kTileSize, kTileSize);
   DispatchChannels(shape.channels, [&](auto max_channels) {
     RasterizeForwardKernel<T, decltype(max_channels)::value><<<grid, block, 0, AsStream(stream)>>>(
-        shape, splats, features, background, tile_ranges, tile_gaussians, out_features, out_alpha,
-        out_depth_sum, final_transmittance, last_contributor);
+        shape, in.splats, in.features, in.background, in.tile_ranges, in.tile_gaussians,
+        out_features, out_alpha, out_depth_sum, final_transmittance, last_contributor);
   });
   GH_CUDA_CHECK_LAUNCH("RasterizeForwardKernel");
 }
 
-#define GH_INSTANTIATE(T)                                                                         \
-  template void RasterizeForward<T>(const SplatShape&, const ScreenSplat<T>*, const T*, const T*, \
-                                    const int32_t*, const int32_t*, T*, T*, T*, T*, int32_t*,     \
-                                    void*);
+#define GH_INSTANTIATE(T)                                                                      \
+  template void RasterizeForward<T>(const SplatShape&, const RasterInputs<T>&, T*, T*, T*, T*, \
+                                    int32_t*, void*);
 GH_INSTANTIATE(float)
 GH_INSTANTIATE(double)
 #undef GH_INSTANTIATE

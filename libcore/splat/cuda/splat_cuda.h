@@ -14,6 +14,7 @@
 #include <cstdint>
 
 #include "base/host_device.h"
+#include "base/image_batch_shape.h"
 
 namespace gh::splat::cuda {
 
@@ -33,15 +34,12 @@ struct ScreenSplat {
 };
 
 // Per-image camera and raster settings, shared by all passes.
-struct SplatShape {
-  int64_t batch = 0;      // B
-  int64_t count = 0;      // N
-  int channels = 0;       // C
-  int width = 0;          // W
-  int height = 0;         // H
-  double near_plane = 0;  // world units
-  double far_plane = 0;   // world units
-  double eps2d = 0;       // pixels^2, low-pass dilation
+struct SplatShape : gh::cuda::ImageBatchShape {  // B, W, H
+  int64_t count = 0;                             // N
+  int channels = 0;                              // C
+  double near_plane = 0;                         // world units
+  double far_plane = 0;                          // world units
+  double eps2d = 0;                              // pixels^2, low-pass dilation
   GH_HD int TilesX() const { return (width + kTileSize - 1) / kTileSize; }
   GH_HD int TilesY() const { return (height + kTileSize - 1) / kTileSize; }
   GH_HD int64_t NumTiles() const { return batch * TilesX() * TilesY(); }  // K
@@ -99,30 +97,35 @@ void SortTilePairs(const uint64_t* keys_in, uint64_t* keys_out, const int32_t* g
 void TileRanges(const uint64_t* sorted_keys, int64_t pairs, int64_t num_tiles, int32_t* tile_ranges,
                 void* stream);
 
-// --- rasterize_fwd.cu --------------------------------------------------------------------------
-// splats [G]; features [G,C]; background [B,C]; tile_ranges [K,2]; tile_gaussians [P] (sorted
-// gaussians). -> out_features [B,H,W,C] (background blended in), out_alpha [B,H,W] (1 - final T),
-// out_depth_sum [B,H,W] (sum of weight * depth), final_transmittance [B,H,W],
-// last_contributor [B,H,W] int32 (position in the tile's range of the last Gaussian that
-// contributed, -1 when none).
+// What both compositing passes read.
 template <typename T>
-void RasterizeForward(const SplatShape& shape, const ScreenSplat<T>* splats, const T* features,
-                      const T* background, const int32_t* tile_ranges,
-                      const int32_t* tile_gaussians, T* out_features, T* out_alpha,
-                      T* out_depth_sum, T* final_transmittance, int32_t* last_contributor,
-                      void* stream);
+struct RasterInputs {
+  const ScreenSplat<T>* splats;   // [G]
+  const T* features;              // [G,C]
+  const T* background;            // [B,C]
+  const int32_t* tile_ranges;     // [K,2]
+  const int32_t* tile_gaussians;  // [P] (sorted gaussians)
+};
+
+// --- rasterize_fwd.cu --------------------------------------------------------------------------
+// in (RasterInputs) -> out_features [B,H,W,C] (background blended in), out_alpha [B,H,W] (1 - final
+// T), out_depth_sum [B,H,W] (sum of weight * depth), final_transmittance [B,H,W], last_contributor
+// [B,H,W] int32 (position in the tile's range of the last Gaussian that contributed, -1 when none).
+template <typename T>
+void RasterizeForward(const SplatShape& shape, const RasterInputs<T>& in, T* out_features,
+                      T* out_alpha, T* out_depth_sum, T* final_transmittance,
+                      int32_t* last_contributor, void* stream);
 
 // --- rasterize_bwd.cu --------------------------------------------------------------------------
-// Inputs as RasterizeForward plus its final_transmittance and last_contributor; grad_features
+// The forward's inputs plus its final_transmittance and last_contributor; grad_features
 // [B,H,W,C], grad_alpha [B,H,W], grad_depth_sum [B,H,W]. Accumulates (atomically; zero them first)
 // into grad_screen [G,6] (mean x, y, conic a, b, c, opacity), grad_features_g [G,C],
 // grad_depth_g [G] and grad_background [B,C].
 template <typename T>
-void RasterizeBackward(const SplatShape& shape, const ScreenSplat<T>* splats, const T* features,
-                       const T* background, const int32_t* tile_ranges,
-                       const int32_t* tile_gaussians, const T* final_transmittance,
-                       const int32_t* last_contributor, const T* grad_features, const T* grad_alpha,
-                       const T* grad_depth_sum, T* grad_screen, T* grad_features_g, T* grad_depth_g,
-                       T* grad_background, void* stream);
+void RasterizeBackward(const SplatShape& shape, const RasterInputs<T>& in,
+                       const T* final_transmittance, const int32_t* last_contributor,
+                       const T* grad_features, const T* grad_alpha, const T* grad_depth_sum,
+                       T* grad_screen, T* grad_features_g, T* grad_depth_g, T* grad_background,
+                       void* stream);
 
 }  // namespace gh::splat::cuda
