@@ -1,6 +1,7 @@
 #pragma once
 // Shared by the compositing passes: a tile's Gaussians staged in shared memory, the per-pixel
-// sigma and alpha with the CPU kernel's expression and thresholds, and the channel dispatch.
+// sigma and alpha with the CPU kernel's expression and thresholds, the channel dispatch and the
+// per-tile launch.
 #include <type_traits>
 
 #include "splat/cuda/common.cuh"
@@ -55,6 +56,17 @@ void DispatchChannels(int channels, F&& f) {
     throw std::runtime_error("splat CUDA kernels: " + std::to_string(channels) +
                              " feature channels, at most " + std::to_string(kMaxChannels));
   }
+}
+
+// Calls launch(max_channels, grid, block) (max_channels as DispatchChannels gives it) for the
+// compositing passes' launch: one block per tile of every image, one thread per pixel. Nothing
+// when there are no images.
+template <typename F>
+void LaunchPerTile(const SplatShape& shape, F&& launch) {
+  if (shape.batch == 0) return;
+  const dim3 grid(shape.TilesX(), shape.TilesY(), static_cast<unsigned>(shape.batch));
+  const dim3 block(kTileSize, kTileSize);
+  DispatchChannels(shape.channels, [&](auto max_channels) { launch(max_channels, grid, block); });
 }
 
 }  // namespace gh::splat::cuda

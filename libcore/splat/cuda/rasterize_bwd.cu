@@ -159,16 +159,13 @@ void RasterizeBackward(const SplatShape& shape, const RasterInputs<T>& in,
                        const T* grad_features, const T* grad_alpha, const T* grad_depth_sum,
                        T* grad_screen, T* grad_features_g, T* grad_depth_g, T* grad_background,
                        void* stream) {
-  if (shape.batch == 0) return;
-  const dim3 grid(shape.TilesX(), shape.TilesY(), static_cast<unsigned>(shape.batch));
-  const dim3 block(kTileSize, kTileSize);
-  DispatchChannels(shape.channels, [&](auto max_channels) {
+  LaunchPerTile(shape, [&](auto max_channels, dim3 grid, dim3 block) {
     RasterizeBackwardKernel<T, decltype(max_channels)::value><<<grid, block, 0, AsStream(stream)>>>(
         shape, in.splats, in.features, in.background, in.tile_ranges, in.tile_gaussians,
         final_transmittance, last_contributor, grad_features, grad_alpha, grad_depth_sum,
         grad_screen, grad_features_g, grad_depth_g, grad_background);
+    GH_CUDA_CHECK_LAUNCH("RasterizeBackwardKernel");
   });
-  GH_CUDA_CHECK_LAUNCH("RasterizeBackwardKernel");
 }
 
 #define GH_INSTANTIATE(T)                                                                          \

@@ -80,15 +80,12 @@ template <typename T>
 void RasterizeForward(const SplatShape& shape, const RasterInputs<T>& in, T* out_features,
                       T* out_alpha, T* out_depth_sum, T* final_transmittance,
                       int32_t* last_contributor, void* stream) {
-  if (shape.batch == 0) return;
-  const dim3 grid(shape.TilesX(), shape.TilesY(), static_cast<unsigned>(shape.batch));
-  const dim3 block(kTileSize, kTileSize);
-  DispatchChannels(shape.channels, [&](auto max_channels) {
+  LaunchPerTile(shape, [&](auto max_channels, dim3 grid, dim3 block) {
     RasterizeForwardKernel<T, decltype(max_channels)::value><<<grid, block, 0, AsStream(stream)>>>(
         shape, in.splats, in.features, in.background, in.tile_ranges, in.tile_gaussians,
         out_features, out_alpha, out_depth_sum, final_transmittance, last_contributor);
+    GH_CUDA_CHECK_LAUNCH("RasterizeForwardKernel");
   });
-  GH_CUDA_CHECK_LAUNCH("RasterizeForwardKernel");
 }
 
 #define GH_INSTANTIATE(T)                                                                      \
