@@ -28,11 +28,14 @@ inline double ExpNonPositive(double x) { return std::exp(x < -30.0 ? -30.0 : (x 
 // V: one tile row of T; I: the matching lane mask and index type, Int its lane.
 template <typename T>
 struct Simd;
+template <typename T, typename IntT>
+struct SimdRow {
+  typedef T V __attribute__((vector_size(kTile * sizeof(T))));
+  typedef IntT I __attribute__((vector_size(kTile * sizeof(IntT))));
+  using Int = IntT;
+};
 template <>
-struct Simd<float> {
-  typedef float V __attribute__((vector_size(32)));
-  typedef int32_t I __attribute__((vector_size(32)));
-  using Int = int32_t;
+struct Simd<float> : SimdRow<float, int32_t> {
   // exp(x) lane by lane for x <= 0, branch-free; relative error below 2e-7. Clamped below at -30:
   // alpha = opacity * exp(-sigma) is then far under the 1/255 cut, and products with it never
   // become denormal (denormal arithmetic is ~100x slower). In place (a 64-byte vector return
@@ -61,10 +64,7 @@ struct Simd<float> {
   }
 };
 template <>
-struct Simd<double> {
-  typedef double V __attribute__((vector_size(64)));
-  typedef int64_t I __attribute__((vector_size(64)));
-  using Int = int64_t;
+struct Simd<double> : SimdRow<double, int64_t> {
   static void Exp(V& x) {
     for (int i = 0; i < kTile; ++i) x[i] = ExpNonPositive(x[i]);
   }
