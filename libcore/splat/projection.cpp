@@ -138,30 +138,8 @@ void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* 
     grad_scale[j] = g_m.col(j).dot(p.rotation.col(j));
     g_rot.col(j) = g_m.col(j) * scale[j];
   }
-  // dL/d(quaternion), the formulas of cuda/projection_bwd.cu. Written here rather than as a
-  // shared function: called through one, GCC vectorised the float version differently and the
-  // last bits of the quaternion gradients changed.
-  const T w = p.quat.w, qx = p.quat.x, qy = p.quat.y, qz = p.quat.z;
-  const Mat3<T>& d = g_rot;
-  T g_w = 2 * (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) +
-               qx * d(2, 1));
-  T g_x = 2 * (qy * d(0, 1) + qz * d(0, 2) + qy * d(1, 0) - 2 * qx * d(1, 1) - w * d(1, 2) +
-               qz * d(2, 0) + w * d(2, 1) - 2 * qx * d(2, 2));
-  T g_y = 2 * (-2 * qy * d(0, 0) + qx * d(0, 1) + w * d(0, 2) + qx * d(1, 0) + qz * d(1, 2) -
-               w * d(2, 0) + qz * d(2, 1) - 2 * qy * d(2, 2));
-  T g_z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) - 2 * qz * d(1, 1) +
-               qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
   for (int i = 0; i < 3; ++i) grad_mean[i] = g_mean_world(i);
-  if (p.quat.norm > T(0)) {
-    // Through q / |q|: remove the radial part, divide by |q|.
-    const T radial = w * g_w + qx * g_x + qy * g_y + qz * g_z;
-    grad_quat[0] = (g_w - w * radial) / p.quat.norm;
-    grad_quat[1] = (g_x - qx * radial) / p.quat.norm;
-    grad_quat[2] = (g_y - qy * radial) / p.quat.norm;
-    grad_quat[3] = (g_z - qz * radial) / p.quat.norm;
-  } else {
-    grad_quat[0] = grad_quat[1] = grad_quat[2] = grad_quat[3] = 0;
-  }
+  UnitQuatBackward(p.quat, g_rot, grad_quat);
 }
 
 #define GH_SPLAT_INSTANTIATE(T)                                                                 \

@@ -64,6 +64,31 @@ GH_HD inline void RotationFromUnitQuat(T w, T x, T y, T z, Mat3& r) {
   r(2, 2) = 1 - 2 * (x * x + y * y);
 }
 
+// dL/d(quat) [4] from d = dL/d(rotation) of the rotation of q = NormalizeQuat(quat): through the
+// rotation's formulas (RotationFromUnitQuat), then through q / |q|, which drops the radial part
+// and divides by |q|. Zero for a zero quaternion (read as the identity).
+template <typename T, typename Mat3>
+GH_HD inline void UnitQuatBackward(const UnitQuat<T>& q, const Mat3& d, T* grad_quat) {
+  const T w = q.w, qx = q.x, qy = q.y, qz = q.z;
+  const T g_w = 2 * (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) +
+                     qx * d(2, 1));
+  const T g_x = 2 * (qy * d(0, 1) + qz * d(0, 2) + qy * d(1, 0) - 2 * qx * d(1, 1) - w * d(1, 2) +
+                     qz * d(2, 0) + w * d(2, 1) - 2 * qx * d(2, 2));
+  const T g_y = 2 * (-2 * qy * d(0, 0) + qx * d(0, 1) + w * d(0, 2) + qx * d(1, 0) + qz * d(1, 2) -
+                     w * d(2, 0) + qz * d(2, 1) - 2 * qy * d(2, 2));
+  const T g_z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) -
+                     2 * qz * d(1, 1) + qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
+  if (q.norm > T(0)) {
+    const T radial = w * g_w + qx * g_x + qy * g_y + qz * g_z;
+    grad_quat[0] = (g_w - w * radial) / q.norm;
+    grad_quat[1] = (g_x - qx * radial) / q.norm;
+    grad_quat[2] = (g_y - qy * radial) / q.norm;
+    grad_quat[3] = (g_z - qz * radial) / q.norm;
+  } else {
+    grad_quat[0] = grad_quat[1] = grad_quat[2] = grad_quat[3] = 0;
+  }
+}
+
 // x/z and y/z clamped to the camera's field of view plus 30% (gsplat), where the Jacobian of the
 // perspective projection is taken.
 template <typename T>

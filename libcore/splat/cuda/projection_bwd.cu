@@ -62,24 +62,7 @@ __device__ void ProjectOneBackward(const DevCamera<T>& cam, const T* mean, const
         g_m(0, j) * p.rotation(0, j) + g_m(1, j) * p.rotation(1, j) + g_m(2, j) * p.rotation(2, j);
     for (int r = 0; r < 3; ++r) d(r, j) = g_m(r, j) * scale[j];
   }
-  const T w = p.quat.w, qx = p.quat.x, qy = p.quat.y, qz = p.quat.z;
-  const T g_w = 2 * (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) +
-                     qx * d(2, 1));
-  const T g_x = 2 * (qy * d(0, 1) + qz * d(0, 2) + qy * d(1, 0) - 2 * qx * d(1, 1) - w * d(1, 2) +
-                     qz * d(2, 0) + w * d(2, 1) - 2 * qx * d(2, 2));
-  const T g_y = 2 * (-2 * qy * d(0, 0) + qx * d(0, 1) + w * d(0, 2) + qx * d(1, 0) + qz * d(1, 2) -
-                     w * d(2, 0) + qz * d(2, 1) - 2 * qy * d(2, 2));
-  const T g_z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) -
-                     2 * qz * d(1, 1) + qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
-  if (p.quat.norm > T(0)) {  // through q / |q|: drop the radial part, divide by |q|
-    const T radial = w * g_w + qx * g_x + qy * g_y + qz * g_z;
-    grad_quat[0] = (g_w - w * radial) / p.quat.norm;
-    grad_quat[1] = (g_x - qx * radial) / p.quat.norm;
-    grad_quat[2] = (g_y - qy * radial) / p.quat.norm;
-    grad_quat[3] = (g_z - qz * radial) / p.quat.norm;
-  } else {
-    grad_quat[0] = grad_quat[1] = grad_quat[2] = grad_quat[3] = 0;
-  }
+  UnitQuatBackward(p.quat, d, grad_quat);
 }
 
 template <typename T>
