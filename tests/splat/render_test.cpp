@@ -57,14 +57,7 @@ Scene RandomScene(uint32_t seed, int batch, int count, int channels, int width, 
   torch::manual_seed(seed);
   std::mt19937 rng(seed);
   const auto f64 = torch::kFloat64;
-  Scene s;
-  s.settings.width = width;
-  s.settings.height = height;
-  s.means = (torch::rand({batch, count, 3}, f64) - 0.5) * 0.6;
-  s.quats = torch::randn({batch, count, 4}, f64);
-  s.scales = 0.004 + 0.03 * torch::rand({batch, count, 3}, f64);
-  s.opacities = 0.15 + 0.8 * torch::rand({batch, count}, f64);
-  s.features = torch::rand({batch, count, channels}, f64);
+  Scene s = test::RandomGaussians(batch, count, channels, width, height);
   std::vector<torch::Tensor> cams, ks;
   for (int b = 0; b < batch; ++b) {
     cams.push_back(LookAtOrigin(rng, 2.7));

@@ -24,6 +24,22 @@ struct Scene {
   }
 };
 
+// A scene of `width` x `height` pixels with B images of N random Gaussians around the origin
+// (means in a cube of side 0.6, scales 0.004-0.034, opacities 0.15-0.95) and C random features, in
+// double, drawn from torch's generator in that order; no cameras or background yet.
+inline Scene RandomGaussians(int batch, int count, int channels, int width, int height) {
+  const auto f64 = torch::kFloat64;
+  Scene s;
+  s.settings.width = width;
+  s.settings.height = height;
+  s.means = (torch::rand({batch, count, 3}, f64) - 0.5) * 0.6;
+  s.quats = torch::randn({batch, count, 4}, f64);
+  s.scales = 0.004 + 0.03 * torch::rand({batch, count, 3}, f64);
+  s.opacities = 0.15 + 0.8 * torch::rand({batch, count}, f64);
+  s.features = torch::rand({batch, count, channels}, f64);
+  return s;
+}
+
 inline splat::RenderOutput Render(const Scene& s) {
   return splat::RenderGaussians(s.means, s.quats, s.scales, s.opacities, s.features,
                                 s.world_from_cam, s.k_norm, s.background, s.settings);
