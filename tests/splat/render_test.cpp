@@ -146,19 +146,24 @@ void ExpectOutputsMatchReference(const Scene& scene, uint32_t seed) {
   EXPECT_GT(ref.alpha.max().item<double>(), 0.9) << seed;  // the scene covers something
 }
 
+// The analytic gradients of the loss of seed `loss_seed` against the reference's (autograd); with
+// `nonzero`, every one must also be far from zero.
+void ExpectGradientsMatchReference(const Scene& scene, uint32_t loss_seed, bool nonzero) {
+  const Loss loss(scene, loss_seed);
+  const auto g_fast = FastGradients(scene, loss);
+  const auto g_ref = ReferenceGradients(scene, loss);
+  for (size_t k = 0; k < g_fast.size(); ++k) {
+    const double scale = MaxAbs(g_ref[k]);
+    if (nonzero) EXPECT_GT(scale, 1e-3) << kNames[kDifferentiable[k]];
+    EXPECT_LT(MaxAbs(g_fast[k] - g_ref[k]), 1e-8 * (1 + scale)) << kNames[kDifferentiable[k]];
+  }
+}
+
 TEST(SplatRender, FastMatchesReferenceInDouble) {
   for (uint32_t seed : {1u, 2u, 3u}) {
     const Scene scene = RandomScene(seed, 2, 60, 4, 37, 27);
     ExpectOutputsMatchReference(scene, seed);
-
-    const Loss loss(scene, seed + 100);
-    const auto g_fast = FastGradients(scene, loss);
-    const auto g_ref = ReferenceGradients(scene, loss);
-    for (size_t k = 0; k < g_fast.size(); ++k) {
-      const double scale = MaxAbs(g_ref[k]);
-      EXPECT_GT(scale, 1e-3) << kNames[kDifferentiable[k]];
-      EXPECT_LT(MaxAbs(g_fast[k] - g_ref[k]), 1e-8 * (1 + scale)) << kNames[kDifferentiable[k]];
-    }
+    ExpectGradientsMatchReference(scene, seed + 100, /*nonzero=*/true);
   }
 }
 
@@ -171,13 +176,7 @@ TEST(SplatRender, LargeElongatedGaussiansMatchReference) {
     scene.scales = scene.scales * torch::tensor({12.0, 1.0, 4.0}, torch::kFloat64) *
                    (0.5 + torch::rand({1, 40, 1}, torch::kFloat64));
     ExpectOutputsMatchReference(scene, seed);
-    const Loss loss(scene, seed + 200);
-    const auto g_fast = FastGradients(scene, loss);
-    const auto g_ref = ReferenceGradients(scene, loss);
-    for (size_t k = 0; k < g_fast.size(); ++k) {
-      const double scale = MaxAbs(g_ref[k]);
-      EXPECT_LT(MaxAbs(g_fast[k] - g_ref[k]), 1e-8 * (1 + scale)) << kNames[kDifferentiable[k]];
-    }
+    ExpectGradientsMatchReference(scene, seed + 200, /*nonzero=*/false);
   }
 }
 
