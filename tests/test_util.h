@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -66,5 +68,22 @@ int ExpectRerunAfterEveryKillIsWhole(const std::string& command, const std::file
 
 // A PNG file's bytes with the width and height of its IHDR chunk replaced (and its CRC fixed).
 std::string PatchPngSize(std::string png, uint32_t width, uint32_t height);
+
+// An options struct (base/options.h) with its defaults but for the fields that `json`, a JSON
+// object as in a config file, names; std::invalid_argument when a name is no option.
+template <typename Options>
+Options OptionsWith(const std::string& json) {
+  const nlohmann::json values = nlohmann::json::parse(json);
+  Options o;
+  size_t known = 0;
+  o.VisitOptions([&](auto& field, const auto& info) {
+    const auto it = values.find(info.name);
+    if (it == values.end()) return;
+    it->get_to(field);
+    ++known;
+  });
+  if (known != values.size()) throw std::invalid_argument("OptionsWith: unknown option in " + json);
+  return o;
+}
 
 }  // namespace gh::test

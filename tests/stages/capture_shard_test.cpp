@@ -15,14 +15,10 @@ namespace {
 namespace fs = std::filesystem;
 
 stages::CaptureOptions Small(const fs::path& out) {
-  stages::CaptureOptions o;
+  auto o = test::OptionsWith<stages::CaptureOptions>(
+      R"({"subjects": 3, "cameras": 16, "res": 24, "head_mesh_res": 20, "antialias": false,)"
+      R"( "preview": false})");
   o.out = out.string();
-  o.subjects = 3;
-  o.cameras = 16;
-  o.res = 24;
-  o.head_mesh_res = 20;
-  o.antialias = false;
-  o.preview = false;
   return o;
 }
 

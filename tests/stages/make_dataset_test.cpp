@@ -27,13 +27,9 @@ namespace {
 std::string Bytes(const fs::path& p) { return ReadText(p); }
 
 stages::TeacherOptions SmallTeacher(const fs::path& out) {
-  stages::TeacherOptions o;
+  auto o = test::OptionsWith<stages::TeacherOptions>(
+      R"({"subjects": 3, "views": 2, "res": 24, "seed": 40, "preview": false})");
   o.out = out.string();
-  o.subjects = 3;
-  o.views = 2;
-  o.res = 24;
-  o.seed = 40;
-  o.preview = false;
   return o;
 }
 
@@ -122,13 +118,9 @@ TEST(MakeDatasetOptions, ChecksNameTheBadField) {
 
 TEST(Capture, EveryCameraSeesTheHead) {
   test::TempDir tmp;
-  stages::CaptureOptions o;
+  auto o = test::OptionsWith<stages::CaptureOptions>(
+      R"({"subjects": 1, "cameras": 16, "res": 40, "head_mesh_res": 32, "preview": true})");
   o.out = (tmp / "cap").string();
-  o.subjects = 1;
-  o.cameras = 16;
-  o.res = 40;
-  o.head_mesh_res = 32;
-  o.preview = true;
   stages::Capture::Run(o);
   const fs::path subject = tmp / "cap" / "subject_000";
   const Json m = io::ReadManifest(subject / "manifest.json", io::kCaptureFormat);
