@@ -37,14 +37,6 @@ void RequireWritableDir(const fs::path& dir, const std::string& option);
 std::string FileDigest(const fs::path& path);
 std::string ReadText(const fs::path& path);  // throws InputError when missing or unreadable
 
-// The JSON array of to_json(item) for every item of `items`, in order.
-template <typename Items, typename ToJson>
-Json JsonArrayOf(const Items& items, ToJson&& to_json) {
-  Json list = Json::array();
-  for (const auto& item : items) list.push_back(to_json(item));
-  return list;
-}
-
 // JSON with doubles at full round-trip precision.
 void WriteJsonAtomic(const fs::path& path, const Json& json);
 Json ReadJson(const fs::path& path);  // throws InputError with the path and the parse error

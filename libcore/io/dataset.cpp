@@ -5,6 +5,7 @@
 #include <cstdlib>
 
 #include "base/error.h"
+#include "base/json_array.h"
 #include "base/npy.h"
 #include "base/rng.h"
 #include "io/formats.h"

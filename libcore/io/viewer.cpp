@@ -4,6 +4,7 @@
 #include <system_error>
 
 #include "base/error.h"
+#include "base/json_array.h"
 #include "base/log.h"
 #include "io/formats.h"
 
