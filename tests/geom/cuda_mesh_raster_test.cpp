@@ -10,6 +10,7 @@
 
 #include "base/error.h"
 #include "cuda_skip.h"
+#include "edge_gradient.h"
 #include "geom/mesh_raster.h"
 
 namespace gh {
@@ -152,13 +153,9 @@ TEST(CudaMeshRaster, EdgeGradientMatchesFiniteDifferenceOfAreaOnTheGpu) {
   MakeDisc(cx, cy, 2.0, 0.45, 96, 0.0, &v, &f);
   v = v.cuda();
   f = f.cuda();
-  torch::Tensor direction = v.clone();
-  direction.select(2, 0) -= cx;
-  direction.select(2, 1) -= cy;
-  direction.select(2, 2).zero_();
-  torch::Tensor vg = v.clone().requires_grad_(true);
-  geom::RenderMeshLabels({{vg, f, 1.0f}}, wfc, kn, size, size).sum().backward();
-  const double estimate = (vg.grad() * direction).sum().item<double>();
+  const torch::Tensor direction = test::RadialDirections(v, cx, cy);
+  const double estimate =
+      (test::AreaGradient(v, f, {}, wfc, kn, size) * direction).sum().item<double>();
   auto area_at = [&](double scale) {
     return geom::RenderMeshLabels({{v + scale * direction, f, 1.0f}}, wfc, kn, size, size)
         .sum()

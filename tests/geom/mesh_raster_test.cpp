@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "base/error.h"
+#include "edge_gradient.h"
 
 namespace gh {
 namespace {
@@ -93,13 +94,9 @@ TEST(MeshRasterTest, EdgeGradientMatchesFiniteDifferenceOfArea) {
   torch::Tensor v, f;
   const double cx = 0.03, cy = -0.04, z = 2.0;
   MakeDisc(cx, cy, z, 0.45, 96, &v, &f);
-  torch::Tensor direction = v.clone();
-  direction.select(2, 0) -= cx;
-  direction.select(2, 1) -= cy;
-  direction.select(2, 2).zero_();
-  torch::Tensor vg = v.clone().requires_grad_(true);
-  geom::RenderMeshLabels({{vg, f, 1.0f}}, wfc, kn, size, size).sum().backward();
-  const double estimate = (vg.grad() * direction).sum().item<double>();
+  const torch::Tensor direction = test::RadialDirections(v, cx, cy);
+  const torch::Tensor grad = test::AreaGradient(v, f, {}, wfc, kn, size);
+  const double estimate = (grad * direction).sum().item<double>();
   const double eps = 0.04;
   auto area_at = [&](double scale) {
     return Covered(geom::RenderMeshLabels({{v + scale * direction, f, 1.0f}}, wfc, kn, size, size),
@@ -113,7 +110,7 @@ TEST(MeshRasterTest, EdgeGradientMatchesFiniteDifferenceOfArea) {
   // Depth: moving the disc away shrinks it, d area / d z = -2 area / z.
   torch::Tensor along_z = torch::zeros_like(v);
   along_z.select(2, 2).fill_(1.0);
-  const double estimate_z = (vg.grad() * along_z).sum().item<double>();
+  const double estimate_z = (grad * along_z).sum().item<double>();
   EXPECT_NEAR(estimate_z, -analytic / z, 0.05 * analytic / z);
 }
 
@@ -127,11 +124,10 @@ TEST(MeshRasterTest, OccluderOwnsItsEdgeAndBlocksGradient) {
   MakeDisc(0.0, 0.0, 2.0, 0.4, 96, &v, &f);
   geom::LabelMesh occluder{Quad(0.0, -1.0, 1.0, 1.0, 1.0), QuadFaces(), 0.0f};
   for (int direction_axis = 0; direction_axis < 2; ++direction_axis) {
-    torch::Tensor vg = v.clone().requires_grad_(true);
-    geom::RenderMeshLabels({{vg, f, 1.0f}, occluder}, wfc, kn, size, size).sum().backward();
     torch::Tensor shift = torch::zeros_like(v);
     shift.select(2, direction_axis).fill_(1.0);
-    const double estimate = (vg.grad() * shift).sum().item<double>();
+    const double estimate =
+        (test::AreaGradient(v, f, {occluder}, wfc, kn, size) * shift).sum().item<double>();
     const double eps = 0.02;
     auto area_at = [&](double t) {
       return Covered(
