@@ -9,6 +9,7 @@
 #include <regex>
 #include <string>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 #include "base/error.h"
@@ -182,18 +183,13 @@ TEST_F(TrainToolFaults, RenderAndSwapKilledAtEveryRenameRerunWhole) {
   if (test::KilledAtRename(1).empty()) GTEST_SKIP() << "strace is not installed";
   const std::string tools = std::string(GH_BINARY_DIR) + "/tools/";
   const std::vector<std::string> varying = {".run.json", ".exr"};
-  EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
-                tools + "render --network " + Unbroken() +
-                    " --seeds 0 --res 32 --yaws 0,90 --turntable 2 --threads 1 --out " +
-                    Run("render").string(),
-                Run("render"), varying, true),
-            2);
-  EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(
-                tools + "swap --network " + Unbroken() +
-                    " --face-seed 0 --hair-seed 1 --res 32 --yaws 0,90 --threads 1 --out " +
-                    Run("swap").string(),
-                Run("swap"), varying, true),
-            2);
+  const std::pair<std::string, std::string> runs[] = {{"render", " --seeds 0 --turntable 2"},
+                                                      {"swap", " --face-seed 0 --hair-seed 1"}};
+  for (const auto& [tool, args] : runs) {
+    const std::string command = tools + tool + " --network " + Unbroken() + args +
+                                " --res 32 --yaws 0,90 --threads 1 --out " + Run(tool).string();
+    EXPECT_GT(test::ExpectRerunAfterEveryKillIsWhole(command, Run(tool), varying, true), 2) << tool;
+  }
 }
 
 // A snapshot with 12 bytes changed (render segfaulted in FaceNormals on one), or whose CRCs
