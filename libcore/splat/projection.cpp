@@ -138,8 +138,14 @@ void ProjectGaussianBackward(const PixelCamera<T>& cam, const T* mean, const T* 
     grad_scale[j] = g_m.col(j).dot(p.rotation.col(j));
     g_rot.col(j) = g_m.col(j) * scale[j];
   }
+  // dL/d(quaternion) with projection_math.h's formulas, as cuda/projection_bwd.cu. The copy of
+  // the quaternion and the order of these lines keep GCC's float vectorisation (and so the last
+  // bits of the gradients) what they were when the formulas stood here: through one function, or
+  // with the mean's gradient written first, they change.
+  const UnitQuat<T> q = p.quat;
+  const UnitQuat<T> g_quat = RotationToUnitQuatGradient(q, g_rot);
   for (int i = 0; i < 3; ++i) grad_mean[i] = g_mean_world(i);
-  UnitQuatBackward(p.quat, g_rot, grad_quat);
+  UnitQuatToQuatGradient(q, g_quat, grad_quat);
 }
 
 #define GH_SPLAT_INSTANTIATE(T)                                                                 \

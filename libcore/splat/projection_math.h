@@ -64,26 +64,34 @@ GH_HD inline void RotationFromUnitQuat(T w, T x, T y, T z, Mat3& r) {
   r(2, 2) = 1 - 2 * (x * x + y * y);
 }
 
-// dL/d(quat) [4] from d = dL/d(rotation) of the rotation of q = NormalizeQuat(quat): through the
-// rotation's formulas (RotationFromUnitQuat), then through q / |q|, which drops the radial part
-// and divides by |q|. Zero for a zero quaternion (read as the identity).
+// dL/d(w, x, y, z) of the unit quaternion q from d = dL/d(rotation) of its rotation
+// (RotationFromUnitQuat), as a UnitQuat (norm unset).
 template <typename T, typename Mat3>
-GH_HD inline void UnitQuatBackward(const UnitQuat<T>& q, const Mat3& d, T* grad_quat) {
+GH_HD inline UnitQuat<T> RotationToUnitQuatGradient(const UnitQuat<T>& q, const Mat3& d) {
   const T w = q.w, qx = q.x, qy = q.y, qz = q.z;
-  const T g_w = 2 * (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) +
-                     qx * d(2, 1));
-  const T g_x = 2 * (qy * d(0, 1) + qz * d(0, 2) + qy * d(1, 0) - 2 * qx * d(1, 1) - w * d(1, 2) +
-                     qz * d(2, 0) + w * d(2, 1) - 2 * qx * d(2, 2));
-  const T g_y = 2 * (-2 * qy * d(0, 0) + qx * d(0, 1) + w * d(0, 2) + qx * d(1, 0) + qz * d(1, 2) -
-                     w * d(2, 0) + qz * d(2, 1) - 2 * qy * d(2, 2));
-  const T g_z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) -
-                     2 * qz * d(1, 1) + qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
+  UnitQuat<T> g;
+  g.w = 2 *
+        (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) + qx * d(2, 1));
+  g.x = 2 * (qy * d(0, 1) + qz * d(0, 2) + qy * d(1, 0) - 2 * qx * d(1, 1) - w * d(1, 2) +
+             qz * d(2, 0) + w * d(2, 1) - 2 * qx * d(2, 2));
+  g.y = 2 * (-2 * qy * d(0, 0) + qx * d(0, 1) + w * d(0, 2) + qx * d(1, 0) + qz * d(1, 2) -
+             w * d(2, 0) + qz * d(2, 1) - 2 * qy * d(2, 2));
+  g.z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) - 2 * qz * d(1, 1) +
+             qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
+  g.norm = 0;
+  return g;
+}
+
+// dL/d(quat) [4] of the raw quaternion from g, that of q = NormalizeQuat(quat): through q / |q|,
+// which drops the radial part and divides by |q|. Zero for a zero quaternion.
+template <typename T>
+GH_HD inline void UnitQuatToQuatGradient(const UnitQuat<T>& q, const UnitQuat<T>& g, T* grad_quat) {
   if (q.norm > T(0)) {
-    const T radial = w * g_w + qx * g_x + qy * g_y + qz * g_z;
-    grad_quat[0] = (g_w - w * radial) / q.norm;
-    grad_quat[1] = (g_x - qx * radial) / q.norm;
-    grad_quat[2] = (g_y - qy * radial) / q.norm;
-    grad_quat[3] = (g_z - qz * radial) / q.norm;
+    const T radial = q.w * g.w + q.x * g.x + q.y * g.y + q.z * g.z;
+    grad_quat[0] = (g.w - q.w * radial) / q.norm;
+    grad_quat[1] = (g.x - q.x * radial) / q.norm;
+    grad_quat[2] = (g.y - q.y * radial) / q.norm;
+    grad_quat[3] = (g.z - q.z * radial) / q.norm;
   } else {
     grad_quat[0] = grad_quat[1] = grad_quat[2] = grad_quat[3] = 0;
   }

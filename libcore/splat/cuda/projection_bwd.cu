@@ -62,7 +62,7 @@ __device__ void ProjectOneBackward(const DevCamera<T>& cam, const T* mean, const
         g_m(0, j) * p.rotation(0, j) + g_m(1, j) * p.rotation(1, j) + g_m(2, j) * p.rotation(2, j);
     for (int r = 0; r < 3; ++r) d(r, j) = g_m(r, j) * scale[j];
   }
-  UnitQuatBackward(p.quat, d, grad_quat);
+  UnitQuatToQuatGradient(p.quat, RotationToUnitQuatGradient(p.quat, d), grad_quat);
 }
 
 template <typename T>
