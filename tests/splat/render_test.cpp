@@ -154,7 +154,9 @@ void ExpectGradientsMatchReference(const Scene& scene, uint32_t loss_seed, bool 
   const auto g_ref = ReferenceGradients(scene, loss);
   for (size_t k = 0; k < g_fast.size(); ++k) {
     const double scale = MaxAbs(g_ref[k]);
-    if (nonzero) EXPECT_GT(scale, 1e-3) << kNames[kDifferentiable[k]];
+    if (nonzero) {
+      EXPECT_GT(scale, 1e-3) << kNames[kDifferentiable[k]];
+    }
     EXPECT_LT(MaxAbs(g_fast[k] - g_ref[k]), 1e-8 * (1 + scale)) << kNames[kDifferentiable[k]];
   }
 }
