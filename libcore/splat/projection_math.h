@@ -64,6 +64,39 @@ GH_HD inline void RotationFromUnitQuat(T w, T x, T y, T z, Mat3& r) {
   r(2, 2) = 1 - 2 * (x * x + y * y);
 }
 
+// dL/d(w, x, y, z) of the unit quaternion q from d = dL/d(rotation) of its rotation
+// (RotationFromUnitQuat), as a UnitQuat (norm unset).
+template <typename T, typename Mat3>
+GH_HD inline UnitQuat<T> RotationToUnitQuatGradient(const UnitQuat<T>& q, const Mat3& d) {
+  const T w = q.w, qx = q.x, qy = q.y, qz = q.z;
+  UnitQuat<T> g;
+  g.w = 2 *
+        (-qz * d(0, 1) + qy * d(0, 2) + qz * d(1, 0) - qx * d(1, 2) - qy * d(2, 0) + qx * d(2, 1));
+  g.x = 2 * (qy * d(0, 1) + qz * d(0, 2) + qy * d(1, 0) - 2 * qx * d(1, 1) - w * d(1, 2) +
+             qz * d(2, 0) + w * d(2, 1) - 2 * qx * d(2, 2));
+  g.y = 2 * (-2 * qy * d(0, 0) + qx * d(0, 1) + w * d(0, 2) + qx * d(1, 0) + qz * d(1, 2) -
+             w * d(2, 0) + qz * d(2, 1) - 2 * qy * d(2, 2));
+  g.z = 2 * (-2 * qz * d(0, 0) - w * d(0, 1) + qx * d(0, 2) + w * d(1, 0) - 2 * qz * d(1, 1) +
+             qy * d(1, 2) + qx * d(2, 0) + qy * d(2, 1));
+  g.norm = 0;
+  return g;
+}
+
+// dL/d(quat) [4] of the raw quaternion from g, that of q = NormalizeQuat(quat): through q / |q|,
+// which drops the radial part and divides by |q|. Zero for a zero quaternion.
+template <typename T>
+GH_HD inline void UnitQuatToQuatGradient(const UnitQuat<T>& q, const UnitQuat<T>& g, T* grad_quat) {
+  if (q.norm > T(0)) {
+    const T radial = q.w * g.w + q.x * g.x + q.y * g.y + q.z * g.z;
+    grad_quat[0] = (g.w - q.w * radial) / q.norm;
+    grad_quat[1] = (g.x - q.x * radial) / q.norm;
+    grad_quat[2] = (g.y - q.y * radial) / q.norm;
+    grad_quat[3] = (g.z - q.z * radial) / q.norm;
+  } else {
+    grad_quat[0] = grad_quat[1] = grad_quat[2] = grad_quat[3] = 0;
+  }
+}
+
 // x/z and y/z clamped to the camera's field of view plus 30% (gsplat), where the Jacobian of the
 // perspective projection is taken.
 template <typename T>
