@@ -6,9 +6,10 @@
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "base/config.h"
 
 namespace gh::test {
 
@@ -70,20 +71,13 @@ int ExpectRerunAfterEveryKillIsWhole(const std::string& command, const std::file
 std::string PatchPngSize(std::string png, uint32_t width, uint32_t height);
 
 // An options struct (base/options.h) with its defaults but for the fields that `json`, a JSON
-// object as in a config file, names; std::invalid_argument when a name is no option.
+// object as in a config file, names: merged as the tools merge a config file (MergeConfig: an
+// unknown name or a wrong type is an InputError).
 template <typename Options>
 Options OptionsWith(const std::string& json) {
-  const nlohmann::json values = nlohmann::json::parse(json);
-  Options o;
-  size_t known = 0;
-  o.VisitOptions([&](auto& field, const auto& info) {
-    const auto it = values.find(info.name);
-    if (it == values.end()) return;
-    it->get_to(field);
-    ++known;
-  });
-  if (known != values.size()) throw std::invalid_argument("OptionsWith: unknown option in " + json);
-  return o;
+  nlohmann::json merged = Options{};
+  MergeConfig(merged, nlohmann::json::parse(json), "OptionsWith");
+  return merged.get<Options>();
 }
 
 }  // namespace gh::test

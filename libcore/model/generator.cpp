@@ -286,7 +286,7 @@ std::pair<torch::Tensor, torch::Tensor> GeneratorImpl::Map(const torch::Tensor& 
   // Latents are the teacher's, kLatentDim wide; the mapping reads their first z_dim.
   if (z.dim() != 2 || z.size(1) < config_.z_dim)
     throw Error("Generator::Map: z must be [B, >= " + std::to_string(config_.z_dim) + "]");
-  auto w = mapping->forward(z.size(1) == config_.z_dim ? z : z.narrow(1, 0, config_.z_dim), c, psi);
+  auto w = mapping->forward(z.narrow(1, 0, config_.z_dim), c, psi);
   return {w.index({Slice(), Slice(0, config_.w_dim)}),
           w.index({Slice(), Slice(config_.w_dim, 2 * config_.w_dim)})};
 }

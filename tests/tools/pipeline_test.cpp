@@ -47,7 +47,9 @@ std::string Make(const fs::path& out, const std::string& args) {
 
 void ExpectFile(const fs::path& path) {
   EXPECT_TRUE(fs::is_regular_file(path)) << "missing " << path;
-  if (fs::is_regular_file(path)) EXPECT_GT(fs::file_size(path), 0u) << path;
+  if (fs::is_regular_file(path)) {
+    EXPECT_GT(fs::file_size(path), 0u) << path;
+  }
 }
 
 TEST(PipelineTest, TinyProfileRunsEveryStageAndRerunsOnlyWhatIsStale) {
