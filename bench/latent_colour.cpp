@@ -5,11 +5,15 @@
 // colour per region. Isolates the path z -> w -> styles -> texture colour from the renderer
 // (--target texture: every texel of G_face (G_hair) is pulled toward the seed's face (hair)
 // colour) or keeps it (--target render: train's reconstruction terms, no discriminator; the
-// scores are then the rendered colours in the teacher's regions).
+// scores are then the rendered colours in the teacher's regions; --target style: as texture, with
+// the teacher's albedos, StyleFromLatent's skin and hair colour, for --subjects seeds or, with
+// --subjects 0, fresh seeds every step: how many subjects the path needs, the data set's size
+// aside; the data set gives only the cameras).
 //   latent_colour --data DIR --templates DIR --pca DIR --profile JSON [--target texture|render]
 //                 [--train all|mapping|synthesis|torgb] [--steps 600] [--batch B] [--lr L]
 //                 [--entries N] [--held 128] [--swap-prob P] [--face-drop P] [--psi-eval X]
 //                 [--mapping-lr-mult M] [--z-dim Z] [--ema-kimg K] [--threads 1]
+//                 [--subjects N (--target style)]
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -20,11 +24,13 @@
 
 #include "base/config.h"
 #include "base/log.h"
+#include "base/rng.h"
 #include "io/dataset.h"
 #include "model/data.h"
 #include "model/generator.h"
 #include "model/snapshot.h"
 #include "model/train.h"
+#include "teacher/style.h"
 
 namespace {
 
@@ -36,7 +42,8 @@ struct Args {
   double lr = -1.0, swap_prob = 0.0, face_drop = 0.0, psi_eval = 1.0, mapping_lr_mult = -1.0;
   double ema_kimg = 0.0;  // 0: no EMA generator scored
   double beta1 = -1.0;
-  int z_dim = 0;  // > 0: the profile's z_dim replaced
+  int z_dim = 0;      // > 0: the profile's z_dim replaced
+  int subjects = -1;  // --target style: training seeds 0..N-1; 0: fresh seeds every step
   bool grad_shares = false;
   std::string score = "render";  // --target render: scored by rendered colours (render: in the
                                  // teacher's regions, own: in the student's) or by texel colours
@@ -71,6 +78,42 @@ Entries LoadEntries(const gh::io::Dataset& dataset, int n, int res) {
   d.z = torch::stack(z), d.labels = torch::stack(label), d.rgb = torch::stack(rgb);
   d.mask = torch::stack(mask), d.seg = torch::stack(seg);
   for (int l : {1, 2}) std::tie(d.colour[l], d.present[l]) = RegionColour(d.rgb, d.seg, l);
+  return d;
+}
+
+// --target style: the teacher's skin (label 1) and hair (label 2) albedo of each seed, with a
+// camera label drawn from `cameras` [M,25] for the pose conditioning.
+Entries StyleEntries(const std::vector<uint32_t>& seeds, const torch::Tensor& cameras) {
+  Entries d;
+  d.z = gh::model::LatentsFromSeeds(seeds);
+  const int64_t n = static_cast<int64_t>(seeds.size());
+  d.labels = cameras.index_select(0, torch::randint(cameras.size(0), {n}, torch::kLong));
+  auto skin = torch::zeros({n, 3}), hair = torch::zeros({n, 3});
+  for (int64_t i = 0; i < n; ++i) {
+    const auto style = gh::teacher::StyleFromLatent(gh::LatentFromSeed(seeds[i]));
+    for (int k = 0; k < 3; ++k) {
+      skin[i][k] = style.skin_rgb[k];
+      hair[i][k] = style.hair_rgb[k];
+    }
+  }
+  d.colour[1] = skin, d.colour[2] = hair;
+  for (int l : {1, 2}) d.present[l] = torch::ones({n}, torch::kBool);
+  return d;
+}
+
+std::vector<uint32_t> SeedRange(uint32_t first, int count) {
+  std::vector<uint32_t> seeds(count);
+  for (int i = 0; i < count; ++i) seeds[i] = first + static_cast<uint32_t>(i);
+  return seeds;
+}
+
+Entries Concat(const Entries& a, const Entries& b) {
+  Entries d;
+  d.z = torch::cat({a.z, b.z}), d.labels = torch::cat({a.labels, b.labels});
+  for (int l : {1, 2}) {
+    d.colour[l] = torch::cat({a.colour[l], b.colour[l]});
+    d.present[l] = torch::cat({a.present[l], b.present[l]});
+  }
   return d;
 }
 
@@ -163,7 +206,7 @@ torch::Tensor BatchLoss(Model& m, const Entries& d, const torch::Tensor& idx, co
   gh::model::SynthesisControl control;
   control.drop_face = torch::rand({b}) < a.face_drop;
   auto gen = m.g->forward(z, c_cond, 1.0, control);
-  if (a.target == "texture") {
+  if (a.target == "texture" || a.target == "style") {
     auto loss = torch::zeros({});
     for (int l : {1, 2}) {
       auto rgb = l == 1 ? gen.face.rgb : gen.hair.rgb;  // [B,N,3]
@@ -280,8 +323,17 @@ int Run(const Args& a) {
   const gh::io::Dataset dataset = gh::io::ReadDataset(a.data);
   const int n = a.entries > 0 ? std::min<int>(a.entries, dataset.entries.size())
                               : static_cast<int>(dataset.entries.size());
-  const Entries d = LoadEntries(dataset, n, m.o.image_res);
-  const int64_t train_n = n - a.held;
+  const Entries images = LoadEntries(dataset, n, m.o.image_res);
+  const bool style = a.target == "style", fresh = style && a.subjects == 0;
+  // --target style: held-out seeds from 5,000,000 on, training seeds from 0 (fresh: 10,000,000).
+  Entries held_style;
+  if (style) held_style = StyleEntries(SeedRange(5000000, a.held), images.labels);
+  const Entries d = !style ? images
+                    : fresh
+                        ? held_style
+                        : Concat(StyleEntries(SeedRange(0, a.subjects), images.labels), held_style);
+  const int64_t train_n = !style ? n - a.held : fresh ? 0 : a.subjects;
+  uint32_t next_fresh_seed = 10000000;
   if (a.train == "ridge") {
     for (bool camera : {false, true})
       for (double lambda : {1.0, 10.0, 100.0}) RidgeReference(d, train_n, lambda, camera);
@@ -304,15 +356,23 @@ int Run(const Args& a) {
   torch::optim::Adam opt(TrainedParameters(m.g, a.train),
                          torch::optim::AdamOptions(lr).betas({m.o.adam_beta1, m.o.adam_beta2}));
   std::printf(
-      "latent_colour: target %s, train %s, %lld entries (%d held out), batch %d, lr %g, "
+      "latent_colour: target %s, train %s, %lld entries%s (%d held out), batch %d, lr %g, "
       "mapping_lr_mult %g, swap %g, face drop %g, psi %g\n",
-      a.target.c_str(), a.train.c_str(), static_cast<long long>(train_n), a.held, batch, lr,
-      m.o.mapping_lr_mult, a.swap_prob, a.face_drop, a.psi_eval);
-  if (a.grad_shares) GradientShares(m, d, a);
+      a.target.c_str(), a.train.c_str(), static_cast<long long>(train_n),
+      fresh ? " (fresh seeds every step)" : "", a.held, batch, lr, m.o.mapping_lr_mult, a.swap_prob,
+      a.face_drop, a.psi_eval);
+  if (a.grad_shares && !style) GradientShares(m, d, a);
   std::printf("step %4d%s\n", 0, Evaluate(m, m.g, d, train_n, a).c_str());
   gh::Timer timer;
   for (int step = 1; step <= a.steps; ++step) {
-    auto loss = BatchLoss(m, d, torch::randint(train_n, {batch}, torch::kLong), a);
+    torch::Tensor loss;
+    if (fresh) {
+      loss = BatchLoss(m, StyleEntries(SeedRange(next_fresh_seed, batch), images.labels),
+                       torch::arange(batch), a);
+      next_fresh_seed += batch;
+    } else {
+      loss = BatchLoss(m, d, torch::randint(train_n, {batch}, torch::kLong), a);
+    }
     opt.zero_grad();
     loss.backward();
     opt.step();
@@ -341,6 +401,7 @@ int main(int argc, char** argv) {
     if (key == "--target") a.target = value;
     if (key == "--train") a.train = value;
     if (key == "--z-dim") a.z_dim = std::stoi(value);
+    if (key == "--subjects") a.subjects = std::stoi(value);
     if (key == "--steps") a.steps = std::atoi(value.c_str());
     if (key == "--batch") a.batch = std::atoi(value.c_str());
     if (key == "--entries") a.entries = std::atoi(value.c_str());
@@ -359,10 +420,12 @@ int main(int argc, char** argv) {
     if (key == "--grad-shares") a.grad_shares = value == "true";
   }
   if (a.data.empty() || a.templates.empty() || a.pca.empty() || a.profile.empty() ||
-      (a.target != "texture" && a.target != "render")) {
+      (a.target != "texture" && a.target != "render" && a.target != "style") ||
+      (a.target == "style" && a.subjects < 0)) {
     std::fprintf(stderr,
                  "usage: latent_colour --data DIR --templates DIR --pca DIR --profile JSON "
-                 "[--target texture|render] [--train all|mapping|synthesis|torgb] [--steps N] "
+                 "[--target texture|render|style] [--subjects N] [--train "
+                 "all|mapping|synthesis|torgb] [--steps N] "
                  "[--batch B] [--lr L] [--entries N] [--held N] [--swap-prob P] [--face-drop P] "
                  "[--psi-eval X] [--mapping-lr-mult M] [--ema-kimg K] [--threads T]\n");
     return 2;
