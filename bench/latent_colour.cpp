@@ -13,7 +13,7 @@
 //                 [--train all|mapping|synthesis|torgb] [--steps 600] [--batch B] [--lr L]
 //                 [--entries N] [--held 128] [--swap-prob P] [--face-drop P] [--psi-eval X]
 //                 [--mapping-lr-mult M] [--z-dim Z] [--ema-kimg K] [--threads 1]
-//                 [--subjects N (--target style)]
+//                 [--subjects N (--target style)] [--hair-only true] [--readout texture|linear]
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -45,9 +45,11 @@ struct Args {
   int z_dim = 0;      // > 0: the profile's z_dim replaced
   int subjects = -1;  // --target style: training seeds 0..N-1; 0: fresh seeds every step
   bool grad_shares = false;
-  std::string score = "render";  // --target render: scored by rendered colours (render: in the
-                                 // teacher's regions, own: in the student's) or by texel colours
-  std::string network;           // a snapshot to probe instead of training
+  bool hair_only = false;           // texture / style targets: the face's term left out
+  std::string readout = "texture";  // "linear": see HeadColour
+  std::string score = "render";     // --target render: scored by rendered colours (render: in the
+                                    // teacher's regions, own: in the student's) or by texel colours
+  std::string network;              // a snapshot to probe instead of training
 };
 
 // Teacher images of a data set with their latents, cameras and regions' mean colours.
@@ -161,7 +163,16 @@ torch::Tensor BranchColour(const gh::model::GeneratorOutput& gen, int label) {
 struct Model {
   gh::model::Generator g{nullptr};
   gh::model::TrainOptions o;
+  torch::nn::Linear head{nullptr};  // --readout linear: the hair colour read from w_hair
 };
+
+// --readout linear: the seed's hair colour as a linear map of w_hair with the texture's colour
+// activation, bypassing G_hair (what the mapping network alone gives). 0.1: w_hair's entries are
+// ~8 at initialisation, which would saturate the tanh.
+torch::Tensor HeadColour(Model& m, const torch::Tensor& z, const torch::Tensor& c) {
+  auto [w_hair, w_face] = m.g->Map(z, c, 1.0);
+  return 0.5 + 0.5 * torch::tanh(m.head->forward(0.1 * w_hair));
+}
 
 // Held-out scores of a generator: face and hair (luma corr, error / spread).
 std::string Evaluate(Model& m, gh::model::Generator& g, const Entries& d, int64_t first,
@@ -182,6 +193,7 @@ std::string Evaluate(Model& m, gh::model::Generator& g, const Entries& d, int64_
     for (int l : {1, 2}) predicted[l] = RegionColour(r.rgb, regions, l).first;
   } else {
     for (int l : {1, 2}) predicted[l] = BranchColour(gen, l);
+    if (m.head) predicted[2] = HeadColour(m, z, c);
   }
   std::string text;
   for (int l : {1, 2}) {
@@ -190,6 +202,21 @@ std::string Evaluate(Model& m, gh::model::Generator& g, const Entries& d, int64_
     char part[96];
     std::snprintf(part, sizeof(part), "  %s luma corr %.3f err/spread %.3f",
                   l == 1 ? "face" : "hair", corr, ratio);
+    text += part;
+  }
+  // The rare light hair (grey, 5-11 % of seeds, and the lightest blond): does the student
+  // follow it, or only the smooth part of the palette?
+  auto luma = [](const torch::Tensor& c) {
+    return c.matmul(torch::tensor({0.2126f, 0.7152f, 0.0722f}));
+  };
+  auto teacher_luma = luma(d.colour[2].narrow(0, first, n)), student_luma = luma(predicted[2]);
+  auto light = teacher_luma > 0.45;
+  if (light.any().item<bool>()) {
+    char part[128];
+    std::snprintf(part, sizeof(part), "  light hair (%lld): luma %.3f, teacher %.3f",
+                  static_cast<long long>(light.sum().item<int64_t>()),
+                  student_luma.index({light}).mean().item<double>(),
+                  teacher_luma.index({light}).mean().item<double>());
     text += part;
   }
   g->train();
@@ -209,7 +236,9 @@ torch::Tensor BatchLoss(Model& m, const Entries& d, const torch::Tensor& idx, co
   if (a.target == "texture" || a.target == "style") {
     auto loss = torch::zeros({});
     for (int l : {1, 2}) {
+      if (a.hair_only && l == 1) continue;
       auto rgb = l == 1 ? gen.face.rgb : gen.hair.rgb;  // [B,N,3]
+      if (m.head && l == 2) rgb = HeadColour(m, z, c_cond).unsqueeze(1);
       auto target = d.colour[l].index_select(0, idx).unsqueeze(1);
       auto keep = d.present[l].index_select(0, idx).view({b, 1, 1}).to(rgb.dtype());
       loss = loss + ((rgb - target).abs() * keep).mean();
@@ -353,7 +382,12 @@ int Run(const Args& a) {
   gh::model::Generator ema(config, assets);
   EmaUpdate(ema, m.g, 0.0);
   ema->eval();
-  torch::optim::Adam opt(TrainedParameters(m.g, a.train),
+  auto trained = TrainedParameters(m.g, a.train);
+  if (a.readout == "linear") {
+    m.head = torch::nn::Linear(m.o.w_dim, 3);
+    for (auto& p : m.head->parameters()) trained.push_back(p);
+  }
+  torch::optim::Adam opt(trained,
                          torch::optim::AdamOptions(lr).betas({m.o.adam_beta1, m.o.adam_beta2}));
   std::printf(
       "latent_colour: target %s, train %s, %lld entries%s (%d held out), batch %d, lr %g, "
@@ -418,13 +452,17 @@ int main(int argc, char** argv) {
     if (key == "--network") a.network = value;
     if (key == "--score") a.score = value;
     if (key == "--grad-shares") a.grad_shares = value == "true";
+    if (key == "--hair-only") a.hair_only = value == "true";
+    if (key == "--readout") a.readout = value;
   }
   if (a.data.empty() || a.templates.empty() || a.pca.empty() || a.profile.empty() ||
       (a.target != "texture" && a.target != "render" && a.target != "style") ||
-      (a.target == "style" && a.subjects < 0)) {
+      (a.target == "style" && a.subjects < 0) ||
+      (a.readout != "texture" && (a.readout != "linear" || a.target == "render"))) {
     std::fprintf(stderr,
                  "usage: latent_colour --data DIR --templates DIR --pca DIR --profile JSON "
-                 "[--target texture|render|style] [--subjects N] [--train "
+                 "[--target texture|render|style] [--subjects N] [--hair-only true] "
+                 "[--readout texture|linear] [--train "
                  "all|mapping|synthesis|torgb] [--steps N] "
                  "[--batch B] [--lr L] [--entries N] [--held N] [--swap-prob P] [--face-drop P] "
                  "[--psi-eval X] [--mapping-lr-mult M] [--ema-kimg K] [--threads T]\n");
