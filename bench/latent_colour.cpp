@@ -13,7 +13,7 @@
 //                 [--train all|mapping|synthesis|torgb] [--steps 600] [--batch B] [--lr L]
 //                 [--entries N] [--held 128] [--swap-prob P] [--face-drop P] [--psi-eval X]
 //                 [--mapping-lr-mult M] [--z-dim Z] [--ema-kimg K] [--threads 1]
-//                 [--subjects N (--target style)] [--hair-only true] [--readout texture|linear]
+//                 [--subjects N (--target style)] [--hair-only true] [--readout texture|linear|mlp]
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -42,8 +42,9 @@ struct Args {
   double lr = -1.0, swap_prob = 0.0, face_drop = 0.0, psi_eval = 1.0, mapping_lr_mult = -1.0;
   double ema_kimg = 0.0;  // 0: no EMA generator scored
   double beta1 = -1.0;
-  int z_dim = 0;      // > 0: the profile's z_dim replaced
-  int subjects = -1;  // --target style: training seeds 0..N-1; 0: fresh seeds every step
+  double torgb_init = -1.0;  // > 0: the generator's initial ToRGB weight scale replaced
+  int z_dim = 0;             // > 0: the profile's z_dim replaced
+  int subjects = -1;         // --target style: training seeds 0..N-1; 0: fresh seeds every step
   bool grad_shares = false;
   bool hair_only = false;           // texture / style targets: the face's term left out
   std::string readout = "texture";  // "linear": see HeadColour
@@ -163,14 +164,19 @@ torch::Tensor BranchColour(const gh::model::GeneratorOutput& gen, int label) {
 struct Model {
   gh::model::Generator g{nullptr};
   gh::model::TrainOptions o;
-  torch::nn::Linear head{nullptr};  // --readout linear: the hair colour read from w_hair
+  torch::nn::Linear head{nullptr};  // --readout linear / mlp: the hair colour read from w_hair
+  gh::model::MappingNetwork z_mapping{nullptr};  // --readout mlp
 };
 
 // --readout linear: the seed's hair colour as a linear map of w_hair with the texture's colour
 // activation, bypassing G_hair (what the mapping network alone gives). 0.1: w_hair's entries are
 // ~8 at initialisation, which would saturate the tanh.
+// --readout mlp: the same with a mapping network of the profile's shape that sees z alone (no
+// camera), trained from its own initialisation.
 torch::Tensor HeadColour(Model& m, const torch::Tensor& z, const torch::Tensor& c) {
-  auto [w_hair, w_face] = m.g->Map(z, c, 1.0);
+  auto w_hair = m.z_mapping
+                    ? m.z_mapping->forward(z.narrow(1, 0, m.o.z_dim), {}).narrow(1, 0, m.o.w_dim)
+                    : m.g->Map(z, c, 1.0).first;
   return 0.5 + 0.5 * torch::tanh(m.head->forward(0.1 * w_hair));
 }
 
@@ -368,7 +374,8 @@ int Run(const Args& a) {
       for (double lambda : {1.0, 10.0, 100.0}) RidgeReference(d, train_n, lambda, camera);
     return 0;
   }
-  const auto config = gh::model::GeneratorConfigFromOptions(m.o);
+  auto config = gh::model::GeneratorConfigFromOptions(m.o);
+  if (a.torgb_init > 0) config.torgb_init = a.torgb_init;
   const auto assets = gh::model::LoadGeneratorAssets(a.templates, a.pca, config.texture_res);
   torch::manual_seed(0);
   m.g = gh::model::Generator(config, assets);
@@ -383,9 +390,14 @@ int Run(const Args& a) {
   EmaUpdate(ema, m.g, 0.0);
   ema->eval();
   auto trained = TrainedParameters(m.g, a.train);
-  if (a.readout == "linear") {
+  if (a.readout != "texture") {
     m.head = torch::nn::Linear(m.o.w_dim, 3);
     for (auto& p : m.head->parameters()) trained.push_back(p);
+  }
+  if (a.readout == "mlp") {
+    m.z_mapping = gh::model::MappingNetwork(m.o.z_dim, 0, m.o.w_dim, 2, m.o.mapping_layers,
+                                            m.o.mapping_lr_mult);
+    for (auto& p : m.z_mapping->parameters()) trained.push_back(p);
   }
   torch::optim::Adam opt(trained,
                          torch::optim::AdamOptions(lr).betas({m.o.adam_beta1, m.o.adam_beta2}));
@@ -449,6 +461,7 @@ int main(int argc, char** argv) {
     if (key == "--mapping-lr-mult") a.mapping_lr_mult = std::atof(value.c_str());
     if (key == "--ema-kimg") a.ema_kimg = std::atof(value.c_str());
     if (key == "--beta1") a.beta1 = std::atof(value.c_str());
+    if (key == "--torgb-init") a.torgb_init = std::atof(value.c_str());
     if (key == "--network") a.network = value;
     if (key == "--score") a.score = value;
     if (key == "--grad-shares") a.grad_shares = value == "true";
@@ -458,11 +471,12 @@ int main(int argc, char** argv) {
   if (a.data.empty() || a.templates.empty() || a.pca.empty() || a.profile.empty() ||
       (a.target != "texture" && a.target != "render" && a.target != "style") ||
       (a.target == "style" && a.subjects < 0) ||
-      (a.readout != "texture" && (a.readout != "linear" || a.target == "render"))) {
+      (a.readout != "texture" && (a.readout != "linear" && a.readout != "mlp") ||
+       a.target == "render")) {
     std::fprintf(stderr,
                  "usage: latent_colour --data DIR --templates DIR --pca DIR --profile JSON "
                  "[--target texture|render|style] [--subjects N] [--hair-only true] "
-                 "[--readout texture|linear] [--train "
+                 "[--readout texture|linear|mlp] [--train "
                  "all|mapping|synthesis|torgb] [--steps N] "
                  "[--batch B] [--lr L] [--entries N] [--held N] [--swap-prob P] [--face-drop P] "
                  "[--psi-eval X] [--mapping-lr-mult M] [--ema-kimg K] [--threads T]\n");
