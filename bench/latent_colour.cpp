@@ -120,9 +120,9 @@ Entries Concat(const Entries& a, const Entries& b) {
   return d;
 }
 
-double Luma(const torch::Tensor& c, int64_t i) {
-  return 0.2126 * c[i][0].item<double>() + 0.7152 * c[i][1].item<double>() +
-         0.0722 * c[i][2].item<double>();
+// Rec. 709 luma of each row of colours [N,3] -> [N].
+torch::Tensor Luma(const torch::Tensor& c) {
+  return c.matmul(torch::tensor({0.2126, 0.7152, 0.0722}, c.options()));
 }
 
 // Luma correlation and colour error / spread of predicted against teacher colours [N,3].
@@ -133,8 +133,7 @@ std::pair<double, double> Score(const torch::Tensor& predicted, const torch::Ten
   auto t = teacher.index_select(0, idx).to(torch::kDouble);
   const double error = (p - t).norm(2, 1).mean().item<double>();
   const double spread = (t - t.mean(0, true)).norm(2, 1).mean().item<double>();
-  auto lp = torch::zeros({p.size(0)}, torch::kDouble), lt = torch::zeros_like(lp);
-  for (int64_t i = 0; i < p.size(0); ++i) lp[i] = Luma(p, i), lt[i] = Luma(t, i);
+  auto lp = Luma(p), lt = Luma(t);
   lp = lp - lp.mean(), lt = lt - lt.mean();
   const double corr = (lp * lt).sum().item<double>() /
                       (lp.norm().item<double>() * lt.norm().item<double>() + 1e-12);
@@ -212,10 +211,7 @@ std::string Evaluate(Model& m, gh::model::Generator& g, const Entries& d, int64_
   }
   // The rare light hair (grey, 5-11 % of seeds, and the lightest blond): does the student
   // follow it, or only the smooth part of the palette?
-  auto luma = [](const torch::Tensor& c) {
-    return c.matmul(torch::tensor({0.2126f, 0.7152f, 0.0722f}));
-  };
-  auto teacher_luma = luma(d.colour[2].narrow(0, first, n)), student_luma = luma(predicted[2]);
+  auto teacher_luma = Luma(d.colour[2].narrow(0, first, n)), student_luma = Luma(predicted[2]);
   auto light = teacher_luma > 0.45;
   if (light.any().item<bool>()) {
     char part[128];
@@ -361,7 +357,9 @@ int Run(const Args& a) {
   const Entries images = LoadEntries(dataset, n, m.o.image_res);
   const bool style = a.target == "style", fresh = style && a.subjects == 0;
   // --target style: held-out seeds from 5,000,000 on, training seeds from 0 (fresh: 10,000,000).
+  // The held-out seeds' cameras are drawn from a fixed seed, so every run scores the same views.
   Entries held_style;
+  torch::manual_seed(1);
   if (style) held_style = StyleEntries(SeedRange(5000000, a.held), images.labels);
   const Entries d = !style ? images
                     : fresh
@@ -471,13 +469,13 @@ int main(int argc, char** argv) {
   if (a.data.empty() || a.templates.empty() || a.pca.empty() || a.profile.empty() ||
       (a.target != "texture" && a.target != "render" && a.target != "style") ||
       (a.target == "style" && a.subjects < 0) ||
-      (a.readout != "texture" && (a.readout != "linear" && a.readout != "mlp") ||
-       a.target == "render")) {
+      (a.readout != "texture" &&
+       ((a.readout != "linear" && a.readout != "mlp") || a.target == "render"))) {
     std::fprintf(stderr,
                  "usage: latent_colour --data DIR --templates DIR --pca DIR --profile JSON "
                  "[--target texture|render|style] [--subjects N] [--hair-only true] "
-                 "[--readout texture|linear|mlp] [--train "
-                 "all|mapping|synthesis|torgb] [--steps N] "
+                 "[--readout texture|linear|mlp] [--train all|mapping|synthesis|torgb] "
+                 "[--steps N] "
                  "[--batch B] [--lr L] [--entries N] [--held N] [--swap-prob P] [--face-drop P] "
                  "[--psi-eval X] [--mapping-lr-mult M] [--ema-kimg K] [--threads T]\n");
     return 2;
