@@ -43,6 +43,10 @@ struct Args {
   double ema_kimg = 0.0;  // 0: no EMA generator scored
   double beta1 = -1.0;
   double torgb_init = -1.0;  // > 0: the generator's initial ToRGB weight scale replaced
+  std::string lr_group;        // parameters whose name contains this get lr * lr_group_mult
+  double lr_group_mult = 1.0;
+  double l2 = 0.0;           // texture / style targets: weight of a squared-error term beside L1
+  double lambda_rgb_l2 = -1.0;  // >= 0: the profile's lambda_rgb_l2 replaced (--target render)
   int z_dim = 0;             // > 0: the profile's z_dim replaced
   int subjects = -1;         // --target style: training seeds 0..N-1; 0: fresh seeds every step
   bool grad_shares = false;
@@ -140,13 +144,16 @@ std::pair<double, double> Score(const torch::Tensor& predicted, const torch::Ten
   return {corr, error / spread};
 }
 
-std::vector<torch::Tensor> TrainedParameters(gh::model::Generator& g, const std::string& which) {
+std::vector<torch::Tensor> TrainedParameters(gh::model::Generator& g, const std::string& which,
+                                             const std::string& group, bool in_group) {
   std::vector<torch::Tensor> params;
   for (auto& p : g->named_parameters()) {
     const std::string& name = p.key();
     const bool mapping = name.rfind("mapping.", 0) == 0;
     const bool synthesis = name.rfind("g_face.", 0) == 0 || name.rfind("g_hair.", 0) == 0;
     const bool torgb = name.find("_torgb.") != std::string::npos;
+    const bool grouped = !group.empty() && name.find(group) != std::string::npos;
+    if (grouped != in_group) continue;
     if (which == "all" || (which == "mapping" && mapping) || (which == "synthesis" && synthesis) ||
         (which == "torgb" && torgb)) {
       params.push_back(p.value());
@@ -243,7 +250,8 @@ torch::Tensor BatchLoss(Model& m, const Entries& d, const torch::Tensor& idx, co
       if (m.head && l == 2) rgb = HeadColour(m, z, c_cond).unsqueeze(1);
       auto target = d.colour[l].index_select(0, idx).unsqueeze(1);
       auto keep = d.present[l].index_select(0, idx).view({b, 1, 1}).to(rgb.dtype());
-      loss = loss + ((rgb - target).abs() * keep).mean();
+      const auto diff = rgb - target;
+      loss = loss + ((diff.abs() + a.l2 * diff.square()) * keep).mean();
     }
     return loss;
   }
@@ -348,6 +356,7 @@ int Run(const Args& a) {
   gh::model::from_json(gh::ReadConfigFile(a.profile), m.o);
   if (a.mapping_lr_mult > 0) m.o.mapping_lr_mult = a.mapping_lr_mult;
   if (a.z_dim > 0) m.o.z_dim = a.z_dim;
+  if (a.lambda_rgb_l2 >= 0) m.o.lambda_rgb_l2 = a.lambda_rgb_l2;
   const double lr = a.lr > 0 ? a.lr : m.o.g_lr;
   if (a.beta1 >= 0) m.o.adam_beta1 = a.beta1;
   const int batch = a.batch > 0 ? a.batch : m.o.batch;
@@ -387,7 +396,8 @@ int Run(const Args& a) {
   gh::model::Generator ema(config, assets);
   EmaUpdate(ema, m.g, 0.0);
   ema->eval();
-  auto trained = TrainedParameters(m.g, a.train);
+  auto trained = TrainedParameters(m.g, a.train, a.lr_group, false);
+  const auto grouped = TrainedParameters(m.g, a.train, a.lr_group, true);
   if (a.readout != "texture") {
     m.head = torch::nn::Linear(m.o.w_dim, 3);
     for (auto& p : m.head->parameters()) trained.push_back(p);
@@ -397,8 +407,17 @@ int Run(const Args& a) {
                                             m.o.mapping_lr_mult);
     for (auto& p : m.z_mapping->parameters()) trained.push_back(p);
   }
-  torch::optim::Adam opt(trained,
-                         torch::optim::AdamOptions(lr).betas({m.o.adam_beta1, m.o.adam_beta2}));
+  const auto adam = torch::optim::AdamOptions(lr).betas({m.o.adam_beta1, m.o.adam_beta2});
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  groups.emplace_back(trained, std::make_unique<torch::optim::AdamOptions>(adam));
+  if (!grouped.empty()) {
+    auto options = std::make_unique<torch::optim::AdamOptions>(adam);
+    options->lr(lr * a.lr_group_mult);
+    groups.emplace_back(grouped, std::move(options));
+    std::printf("lr x %g for %zu tensors matching '%s'\n", a.lr_group_mult, grouped.size(),
+                a.lr_group.c_str());
+  }
+  torch::optim::Adam opt(std::move(groups), adam);
   std::printf(
       "latent_colour: target %s, train %s, %lld entries%s (%d held out), batch %d, lr %g, "
       "mapping_lr_mult %g, swap %g, face drop %g, psi %g\n",
@@ -460,6 +479,10 @@ int main(int argc, char** argv) {
     if (key == "--ema-kimg") a.ema_kimg = std::atof(value.c_str());
     if (key == "--beta1") a.beta1 = std::atof(value.c_str());
     if (key == "--torgb-init") a.torgb_init = std::atof(value.c_str());
+    if (key == "--lr-group") a.lr_group = value;
+    if (key == "--lr-group-mult") a.lr_group_mult = std::atof(value.c_str());
+    if (key == "--l2") a.l2 = std::atof(value.c_str());
+    if (key == "--lambda-rgb-l2") a.lambda_rgb_l2 = std::atof(value.c_str());
     if (key == "--network") a.network = value;
     if (key == "--score") a.score = value;
     if (key == "--grad-shares") a.grad_shares = value == "true";

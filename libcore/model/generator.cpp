@@ -328,8 +328,10 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
   }
   auto scale_mm = cap * torch::sigmoid(raw.index({"...", Slice(7, 10)}) + init_logit);
   g.scales = scale_mm * kWorldUnitsPerMm;
-  g.rgb = (0.5 + 0.5 * (1.002 * torch::tanh(raw.index({"...", Slice(10, 13)})) - 0.001))
-              .clamp(0.0, 1.0);
+  // Colours in the open interval (0, 1), unclamped: a clamp at the ends has an exactly zero
+  // gradient, and a branch whose texels all cross it (a dark hair target pulls them there in the
+  // first steps) never learns a colour again (issue 21).
+  g.rgb = 0.5 + 0.5 * torch::tanh(raw.index({"...", Slice(10, 13)}));
   g.opacities = (1.002 * torch::sigmoid(raw.select(-1, 13) + Logit(config_.opacity_init)) - 0.001)
                     .clamp(0.0, 1.0);
   return g;

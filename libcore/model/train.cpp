@@ -42,7 +42,12 @@ std::map<std::string, torch::Tensor> GeneratorTerms(
     const GeneratorOutput& gen, const RenderedBatch& r, const torch::Tensor& real_rgb,
     const torch::Tensor& real_mask, const torch::Tensor& real_seg, const TrainOptions& o) {
   std::map<std::string, torch::Tensor> terms;
-  terms["rgb"] = (r.rgb - real_rgb).abs().mean();
+  const auto rgb_diff = r.rgb - real_rgb;
+  terms["rgb"] = rgb_diff.abs().mean();
+  // A mean, not a median, estimator of the colour a latent decides (issue 21): where the student
+  // cannot yet tell a rare colour's seeds (grey hair) from their neighbours, L1 alone keeps it at
+  // the common colour.
+  if (o.lambda_rgb_l2 > 0) terms["rgb_l2"] = rgb_diff.square().mean();
   terms["mask"] = (r.mask - real_mask).abs().mean();
   terms["seg"] = SegCrossEntropy(r.seg, real_seg);
   if (r.mesh_labels.defined()) {
@@ -57,6 +62,7 @@ std::map<std::string, torch::Tensor> GeneratorTerms(
 
 std::map<std::string, double> GeneratorTermWeights(const TrainOptions& o) {
   return {{"adv", o.lambda_adv},           {"rgb", o.lambda_rgb},
+          {"rgb_l2", o.lambda_rgb_l2},
           {"mask", o.lambda_mask},         {"seg", o.lambda_seg},
           {"seg_mesh", o.lambda_seg_mesh}, {"pos", o.lambda_pos},
           {"scale", o.lambda_scale},       {"uv", o.lambda_uv}};

@@ -73,8 +73,8 @@ TEST_F(GeneratorTest, GaussianAttributesHaveShapesAndRanges) {
     EXPECT_LE(g->scales.max().item<double>(), 40.0 * kWorldUnitsPerMm + 1e-7);
     EXPECT_GE(g->opacities.min().item<double>(), 0.0);
     EXPECT_LE(g->opacities.max().item<double>(), 1.0);
-    EXPECT_GE(g->rgb.min().item<double>(), 0.0);
-    EXPECT_LE(g->rgb.max().item<double>(), 1.0);
+    EXPECT_GT(g->rgb.min().item<double>(), 0.0);
+    EXPECT_LT(g->rgb.max().item<double>(), 1.0);
     // Offsets start exactly at zero (zero-initialised position head).
     EXPECT_EQ(g->offsets.abs().max().item<double>(), 0.0);
   }
@@ -120,6 +120,48 @@ TEST_F(GeneratorTest, OffsetsAreClampedAt40And20Mm) {
   EXPECT_LE(hair_max, 20.0 + 1e-3);
   EXPECT_GT(face_max, 30.0);  // the clamp is reached, not just unused
   EXPECT_GT(hair_max, 15.0);
+}
+
+// Far into the colour activation's tails the colours stay inside (0, 1) and still pass a gradient:
+// a branch whose texels a dark target has pulled to raw -4 can learn a colour again (issue 21; a
+// clamp at 0 and 1 behind the tanh gave those texels an exactly zero gradient).
+TEST_F(GeneratorTest, ColourActivationHasNoDeadZone) {
+  const int t = g_->config().texture_res;
+  auto theta = torch::zeros({1, g_->config().pca_components});
+  for (double raw : {-4.0, 4.0}) {
+    auto texture = torch::zeros({1, kTextureChannels, t, t});
+    texture.slice(1, 10, 13).fill_(raw);
+    texture.requires_grad_(true);
+    const auto out = g_->FromTextures(texture, texture, theta);
+    EXPECT_GT(out.hair.rgb.min().item<double>(), 0.0);
+    EXPECT_LT(out.hair.rgb.max().item<double>(), 1.0);
+    out.hair.rgb.sum().backward();
+    auto grad = texture.grad().slice(1, 10, 13).flatten(2).index_select(2, g_->hair_texel_index);
+    EXPECT_GT(grad.min().item<double>(), 1e-4) << "raw colour " << raw;
+  }
+}
+
+// The squared RGB term (lambda_rgb_l2) sits beside the paper's L1 only when it is weighted, and is
+// the mean squared error of the render against the teacher image.
+TEST_F(GeneratorTest, SquaredRgbTermOnlyWhenWeighted) {
+  const auto out = g_->forward(torch::randn({2, 512}), FrontLabels(2), 1.0, SynthesisControl{});
+  RenderedBatch r;
+  r.rgb = torch::rand({2, 3, 8, 8});
+  r.mask = torch::rand({2, 1, 8, 8});
+  r.seg = torch::softmax(torch::randn({2, 3, 8, 8}), 1);
+  r.uv = torch::rand({2, 2, 8, 8});
+  const auto real_rgb = torch::rand({2, 3, 8, 8});
+  const auto real_mask = (torch::rand({2, 1, 8, 8}) > 0.5).to(torch::kFloat);
+  const auto real_seg = torch::randint(0, 3, {2, 8, 8}, torch::kLong);
+  TrainOptions o;
+  EXPECT_EQ(GeneratorTerms(out, r, real_rgb, real_mask, real_seg, o).count("rgb_l2"), 0u);
+  o.lambda_rgb_l2 = 40.0;
+  auto terms = GeneratorTerms(out, r, real_rgb, real_mask, real_seg, o);
+  ASSERT_EQ(terms.count("rgb_l2"), 1u);
+  EXPECT_NEAR(terms.at("rgb_l2").item<double>(), (r.rgb - real_rgb).square().mean().item<double>(),
+              1e-6);
+  EXPECT_NEAR(terms.at("rgb").item<double>(), (r.rgb - real_rgb).abs().mean().item<double>(), 1e-6);
+  EXPECT_EQ(GeneratorTermWeights(o).at("rgb_l2"), 40.0);
 }
 
 TEST_F(GeneratorTest, EveryParameterGroupReceivesAGradient) {
