@@ -14,6 +14,7 @@
 //                 [--entries N] [--held 128] [--swap-prob P] [--face-drop P] [--psi-eval X]
 //                 [--mapping-lr-mult M] [--z-dim Z] [--ema-kimg K] [--threads 1]
 //                 [--subjects N (--target style)] [--hair-only true] [--readout texture|linear|mlp]
+//                 [--l2 K] [--lambda-rgb-l2 L] [--lr-group NAME_PART --lr-group-mult M]
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -26,6 +27,7 @@
 #include "base/log.h"
 #include "base/rng.h"
 #include "io/dataset.h"
+#include "latent_colour_entries.h"
 #include "model/data.h"
 #include "model/generator.h"
 #include "model/snapshot.h"
@@ -33,6 +35,8 @@
 #include "teacher/style.h"
 
 namespace {
+
+using namespace latent_colour;  // NOLINT: the bench's own helpers
 
 using torch::indexing::Slice;
 
@@ -43,12 +47,12 @@ struct Args {
   double ema_kimg = 0.0;  // 0: no EMA generator scored
   double beta1 = -1.0;
   double torgb_init = -1.0;  // > 0: the generator's initial ToRGB weight scale replaced
-  std::string lr_group;        // parameters whose name contains this get lr * lr_group_mult
+  std::string lr_group;      // parameters whose name contains this get lr * lr_group_mult
   double lr_group_mult = 1.0;
-  double l2 = 0.0;           // texture / style targets: weight of a squared-error term beside L1
+  double l2 = 0.0;              // texture / style targets: weight of a squared-error term beside L1
   double lambda_rgb_l2 = -1.0;  // >= 0: the profile's lambda_rgb_l2 replaced (--target render)
-  int z_dim = 0;             // > 0: the profile's z_dim replaced
-  int subjects = -1;         // --target style: training seeds 0..N-1; 0: fresh seeds every step
+  int z_dim = 0;                // > 0: the profile's z_dim replaced
+  int subjects = -1;            // --target style: training seeds 0..N-1; 0: fresh seeds every step
   bool grad_shares = false;
   bool hair_only = false;           // texture / style targets: the face's term left out
   std::string readout = "texture";  // "linear": see HeadColour
@@ -56,93 +60,6 @@ struct Args {
                                     // teacher's regions, own: in the student's) or by texel colours
   std::string network;              // a snapshot to probe instead of training
 };
-
-// Teacher images of a data set with their latents, cameras and regions' mean colours.
-struct Entries {
-  torch::Tensor z, labels, rgb, mask, seg;  // [N,512], [N,25], [N,3,H,W], [N,1,H,W], [N,H,W]
-  torch::Tensor colour[3], present[3];      // per label 1 / 2: mean colour [N,3], pixels >= 16
-};
-
-// Mean colour [N,3] of `rgb` over the pixels where seg == label, and whether it has 16 pixels.
-std::pair<torch::Tensor, torch::Tensor> RegionColour(const torch::Tensor& rgb,
-                                                     const torch::Tensor& seg, int label) {
-  auto in = (seg == label).unsqueeze(1).to(rgb.dtype());
-  auto pixels = in.sum({1, 2, 3});
-  return {(rgb * in).sum({2, 3}) / pixels.clamp_min(1.0).unsqueeze(1), pixels >= 16};
-}
-
-Entries LoadEntries(const gh::io::Dataset& dataset, int n, int res) {
-  std::vector<torch::Tensor> rgb(n), mask(n), seg(n), z(n), label(n);
-  for (int e = 0; e < n; ++e) {
-    gh::model::LoadEntry(dataset, e, res, &rgb[e], &mask[e], &seg[e]);
-    z[e] = gh::model::EntryLatent(dataset, e);
-    label[e] = gh::model::EntryLabel(dataset, e);
-    // The pairing train relies on: the entry's latent is its seed's.
-    const auto expected = gh::model::LatentsFromSeeds({dataset.entries[e].seed})[0];
-    if (!torch::allclose(z[e], expected)) throw gh::Error("latent of entry " + std::to_string(e));
-  }
-  Entries d;
-  d.z = torch::stack(z), d.labels = torch::stack(label), d.rgb = torch::stack(rgb);
-  d.mask = torch::stack(mask), d.seg = torch::stack(seg);
-  for (int l : {1, 2}) std::tie(d.colour[l], d.present[l]) = RegionColour(d.rgb, d.seg, l);
-  return d;
-}
-
-// --target style: the teacher's skin (label 1) and hair (label 2) albedo of each seed, with a
-// camera label drawn from `cameras` [M,25] for the pose conditioning.
-Entries StyleEntries(const std::vector<uint32_t>& seeds, const torch::Tensor& cameras) {
-  Entries d;
-  d.z = gh::model::LatentsFromSeeds(seeds);
-  const int64_t n = static_cast<int64_t>(seeds.size());
-  d.labels = cameras.index_select(0, torch::randint(cameras.size(0), {n}, torch::kLong));
-  auto skin = torch::zeros({n, 3}), hair = torch::zeros({n, 3});
-  for (int64_t i = 0; i < n; ++i) {
-    const auto style = gh::teacher::StyleFromLatent(gh::LatentFromSeed(seeds[i]));
-    for (int k = 0; k < 3; ++k) {
-      skin[i][k] = style.skin_rgb[k];
-      hair[i][k] = style.hair_rgb[k];
-    }
-  }
-  d.colour[1] = skin, d.colour[2] = hair;
-  for (int l : {1, 2}) d.present[l] = torch::ones({n}, torch::kBool);
-  return d;
-}
-
-std::vector<uint32_t> SeedRange(uint32_t first, int count) {
-  std::vector<uint32_t> seeds(count);
-  for (int i = 0; i < count; ++i) seeds[i] = first + static_cast<uint32_t>(i);
-  return seeds;
-}
-
-Entries Concat(const Entries& a, const Entries& b) {
-  Entries d;
-  d.z = torch::cat({a.z, b.z}), d.labels = torch::cat({a.labels, b.labels});
-  for (int l : {1, 2}) {
-    d.colour[l] = torch::cat({a.colour[l], b.colour[l]});
-    d.present[l] = torch::cat({a.present[l], b.present[l]});
-  }
-  return d;
-}
-
-// Rec. 709 luma of each row of colours [N,3] -> [N].
-torch::Tensor Luma(const torch::Tensor& c) {
-  return c.matmul(torch::tensor({0.2126, 0.7152, 0.0722}, c.options()));
-}
-
-// Luma correlation and colour error / spread of predicted against teacher colours [N,3].
-std::pair<double, double> Score(const torch::Tensor& predicted, const torch::Tensor& teacher,
-                                const torch::Tensor& present) {
-  auto idx = present.nonzero().view(-1);
-  auto p = predicted.index_select(0, idx).to(torch::kDouble);
-  auto t = teacher.index_select(0, idx).to(torch::kDouble);
-  const double error = (p - t).norm(2, 1).mean().item<double>();
-  const double spread = (t - t.mean(0, true)).norm(2, 1).mean().item<double>();
-  auto lp = Luma(p), lt = Luma(t);
-  lp = lp - lp.mean(), lt = lt - lt.mean();
-  const double corr = (lp * lt).sum().item<double>() /
-                      (lp.norm().item<double>() * lt.norm().item<double>() + 1e-12);
-  return {corr, error / spread};
-}
 
 std::vector<torch::Tensor> TrainedParameters(gh::model::Generator& g, const std::string& which,
                                              const std::string& group, bool in_group) {
@@ -214,6 +131,17 @@ std::string Evaluate(Model& m, gh::model::Generator& g, const Entries& d, int64_
     char part[96];
     std::snprintf(part, sizeof(part), "  %s luma corr %.3f err/spread %.3f",
                   l == 1 ? "face" : "hair", corr, ratio);
+    text += part;
+  }
+  // The mean luma of each region, student / teacher: a bias (say hair drawn lighter than the
+  // teacher's, through the white background behind semi-transparent hair) shows here.
+  for (int l : {1, 2}) {
+    auto keep = d.present[l].narrow(0, first, n).nonzero().view(-1);
+    char part[96];
+    std::snprintf(
+        part, sizeof(part), "  %s mean luma %.3f / %.3f", l == 1 ? "face" : "hair",
+        Luma(predicted[l].index_select(0, keep)).mean().item<double>(),
+        Luma(d.colour[l].narrow(0, first, n).index_select(0, keep)).mean().item<double>());
     text += part;
   }
   // The rare light hair (grey, 5-11 % of seeds, and the lightest blond): does the student
@@ -500,7 +428,8 @@ int main(int argc, char** argv) {
                  "[--readout texture|linear|mlp] [--train all|mapping|synthesis|torgb] "
                  "[--steps N] "
                  "[--batch B] [--lr L] [--entries N] [--held N] [--swap-prob P] [--face-drop P] "
-                 "[--psi-eval X] [--mapping-lr-mult M] [--ema-kimg K] [--threads T]\n");
+                 "[--psi-eval X] [--mapping-lr-mult M] [--ema-kimg K] [--threads T] [--l2 K] "
+                 "[--lambda-rgb-l2 L] [--lr-group NAME_PART --lr-group-mult M]\n");
     return 2;
   }
   try {

@@ -61,11 +61,9 @@ std::map<std::string, torch::Tensor> GeneratorTerms(
 }
 
 std::map<std::string, double> GeneratorTermWeights(const TrainOptions& o) {
-  return {{"adv", o.lambda_adv},           {"rgb", o.lambda_rgb},
-          {"rgb_l2", o.lambda_rgb_l2},
-          {"mask", o.lambda_mask},         {"seg", o.lambda_seg},
-          {"seg_mesh", o.lambda_seg_mesh}, {"pos", o.lambda_pos},
-          {"scale", o.lambda_scale},       {"uv", o.lambda_uv}};
+  return {{"adv", o.lambda_adv},   {"rgb", o.lambda_rgb},     {"rgb_l2", o.lambda_rgb_l2},
+          {"mask", o.lambda_mask}, {"seg", o.lambda_seg},     {"seg_mesh", o.lambda_seg_mesh},
+          {"pos", o.lambda_pos},   {"scale", o.lambda_scale}, {"uv", o.lambda_uv}};
 }
 
 HairBasis HairBasisFromPca(const geom::HairPca& pca) {
