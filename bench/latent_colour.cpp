@@ -61,6 +61,7 @@ struct Args {
   std::string network;              // a snapshot to probe instead of training
 };
 
+// The parameters --train names: with in_group those whose name contains `group`, else the others.
 std::vector<torch::Tensor> TrainedParameters(gh::model::Generator& g, const std::string& which,
                                              const std::string& group, bool in_group) {
   std::vector<torch::Tensor> params;
