@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "base/config.h"
+#include "base/error.h"
 #include "base/log.h"
 #include "base/rng.h"
 #include "io/dataset.h"
@@ -32,11 +33,17 @@
 #include "model/generator.h"
 #include "model/snapshot.h"
 #include "model/train.h"
-#include "teacher/style.h"
 
 namespace {
 
-using namespace latent_colour;  // NOLINT: the bench's own helpers
+using latent_colour::Concat;
+using latent_colour::Entries;
+using latent_colour::LoadEntries;
+using latent_colour::Luma;
+using latent_colour::RegionColour;
+using latent_colour::Score;
+using latent_colour::SeedRange;
+using latent_colour::StyleEntries;
 
 using torch::indexing::Slice;
 
@@ -339,6 +346,9 @@ int Run(const Args& a) {
   const auto adam = torch::optim::AdamOptions(lr).betas({m.o.adam_beta1, m.o.adam_beta2});
   std::vector<torch::optim::OptimizerParamGroup> groups;
   groups.emplace_back(trained, std::make_unique<torch::optim::AdamOptions>(adam));
+  if (!a.lr_group.empty() && grouped.empty()) {
+    throw gh::Error("--lr-group '" + a.lr_group + "' names no trained parameter");
+  }
   if (!grouped.empty()) {
     auto options = std::make_unique<torch::optim::AdamOptions>(adam);
     options->lr(lr * a.lr_group_mult);

@@ -328,9 +328,9 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
   }
   auto scale_mm = cap * torch::sigmoid(raw.index({"...", Slice(7, 10)}) + init_logit);
   g.scales = scale_mm * kWorldUnitsPerMm;
-  // Colours in the open interval (0, 1), unclamped: a clamp at the ends has an exactly zero
-  // gradient, and a branch whose texels all cross it (a dark hair target pulls them there in the
-  // first steps) never learns a colour again (issue 21).
+  // Colours in (0, 1), unclamped: the old clamp behind a 1.002-scaled tanh gave every texel past
+  // |raw| 3.45 an exactly zero gradient, and a branch whose texels all cross it never learns a
+  // colour again (issue 21). float's tanh still rounds to +-1 from |raw| ~9 on.
   g.rgb = 0.5 + 0.5 * torch::tanh(raw.index({"...", Slice(10, 13)}));
   g.opacities = (1.002 * torch::sigmoid(raw.select(-1, 13) + Logit(config_.opacity_init)) - 0.001)
                     .clamp(0.0, 1.0);

@@ -122,9 +122,9 @@ TEST_F(GeneratorTest, OffsetsAreClampedAt40And20Mm) {
   EXPECT_GT(hair_max, 15.0);
 }
 
-// Far into the colour activation's tails the colours stay inside (0, 1) and still pass a gradient:
-// a branch whose texels a dark target has pulled to raw -4 can learn a colour again (issue 21; a
-// clamp at 0 and 1 behind the tanh gave those texels an exactly zero gradient).
+// In the colour activation's tails the colours stay inside (0, 1) and still pass a gradient: a
+// branch whose texels a dark target has pulled to raw -4 can learn a colour again (issue 21; the
+// old clamp behind the tanh gave every texel past |raw| 3.45 an exactly zero gradient).
 TEST_F(GeneratorTest, ColourActivationHasNoDeadZone) {
   const int t = g_->config().texture_res;
   auto theta = torch::zeros({1, g_->config().pca_components});
