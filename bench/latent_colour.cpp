@@ -21,6 +21,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "base/config.h"
@@ -68,20 +69,20 @@ struct Args {
   std::string network;              // a snapshot to probe instead of training
 };
 
-// The parameters --train names: with in_group those whose name contains `group`, else the others.
-std::vector<torch::Tensor> TrainedParameters(gh::model::Generator& g, const std::string& which,
-                                             const std::string& group, bool in_group) {
-  std::vector<torch::Tensor> params;
+// The parameters --train names, split into those whose name contains `group` (second) and the
+// others (first).
+std::pair<std::vector<torch::Tensor>, std::vector<torch::Tensor>> TrainedParameters(
+    gh::model::Generator& g, const std::string& which, const std::string& group) {
+  std::pair<std::vector<torch::Tensor>, std::vector<torch::Tensor>> params;
   for (auto& p : g->named_parameters()) {
     const std::string& name = p.key();
     const bool mapping = name.rfind("mapping.", 0) == 0;
     const bool synthesis = name.rfind("g_face.", 0) == 0 || name.rfind("g_hair.", 0) == 0;
     const bool torgb = name.find("_torgb.") != std::string::npos;
-    const bool grouped = !group.empty() && name.find(group) != std::string::npos;
-    if (grouped != in_group) continue;
     if (which == "all" || (which == "mapping" && mapping) || (which == "synthesis" && synthesis) ||
         (which == "torgb" && torgb)) {
-      params.push_back(p.value());
+      const bool grouped = !group.empty() && name.find(group) != std::string::npos;
+      (grouped ? params.second : params.first).push_back(p.value());
     }
   }
   return params;
@@ -332,8 +333,10 @@ int Run(const Args& a) {
   gh::model::Generator ema(config, assets);
   EmaUpdate(ema, m.g, 0.0);
   ema->eval();
-  auto trained = TrainedParameters(m.g, a.train, a.lr_group, false);
-  const auto grouped = TrainedParameters(m.g, a.train, a.lr_group, true);
+  auto [trained, grouped] = TrainedParameters(m.g, a.train, a.lr_group);
+  if (!a.lr_group.empty() && grouped.empty()) {
+    throw gh::Error("--lr-group '" + a.lr_group + "' names no trained parameter");
+  }
   if (a.readout != "texture") {
     m.head = torch::nn::Linear(m.o.w_dim, 3);
     for (auto& p : m.head->parameters()) trained.push_back(p);
@@ -346,9 +349,6 @@ int Run(const Args& a) {
   const auto adam = torch::optim::AdamOptions(lr).betas({m.o.adam_beta1, m.o.adam_beta2});
   std::vector<torch::optim::OptimizerParamGroup> groups;
   groups.emplace_back(trained, std::make_unique<torch::optim::AdamOptions>(adam));
-  if (!a.lr_group.empty() && grouped.empty()) {
-    throw gh::Error("--lr-group '" + a.lr_group + "' names no trained parameter");
-  }
   if (!grouped.empty()) {
     auto options = std::make_unique<torch::optim::AdamOptions>(adam);
     options->lr(lr * a.lr_group_mult);
