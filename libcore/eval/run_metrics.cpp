@@ -15,6 +15,7 @@
 #include "eval/fidelity.h"
 #include "eval/metrics.h"
 #include "io/runrecord.h"
+#include "model/snapshot.h"
 #include "model/train.h"
 
 namespace gh::eval {
@@ -45,6 +46,40 @@ void AppendMetric(const fs::path& run_dir, const std::string& name, const Json& 
   LogInfo("%s", line.dump().c_str());
 }
 
+// The held-out seeds and cameras of `fidelity` and `id`: the options' own where set, else those
+// the snapshot's run scored while it trained (its eval_seeds / eval_cameras), else 16 x 4. So a
+// profile's held-out set is declared once, in its training profile.
+struct HeldOutSet {
+  std::string seeds;
+  int cameras = 0;
+  std::string source;  // for the log
+};
+
+HeldOutSet ResolveHeldOutSet(const MetricsOptions& o, const std::string& snapshot) {
+  HeldOutSet set{o.eval_seeds, o.eval_cameras, "--eval-seeds / --eval-cameras"};
+  if (!set.seeds.empty() && set.cameras > 0) return set;
+  std::string run_seeds;
+  int run_cameras = 0;
+  if (!snapshot.empty()) {
+    const Json run = model::LoadSnapshotOptions(snapshot);
+    try {
+      run_seeds = run.value("eval_seeds", std::string());
+      run_cameras = run.value("eval_cameras", 0);
+      if (!run_seeds.empty()) ParseSeedList(run_seeds, "eval_seeds");
+    } catch (const std::exception& e) {
+      throw InputError(
+          snapshot,
+          std::string("bad eval_seeds / eval_cameras in the run's options (") + e.what() + ")");
+    }
+  }
+  const bool from_run = !run_seeds.empty() && run_cameras > 0;
+  if (set.seeds.empty()) set.seeds = from_run ? run_seeds : "1000000-1000015";
+  if (set.cameras <= 0) set.cameras = from_run ? run_cameras : 4;
+  set.source = from_run ? "the run's own where not given"
+                        : "the defaults where not given: the run scored no held-out set";
+  return set;
+}
+
 }  // namespace
 
 void CheckMetricList(const std::string& metrics) {
@@ -59,9 +94,9 @@ void CheckMetricList(const std::string& metrics) {
 void MetricsOptions::Check() const {
   CheckMetricList(metrics);
   GH_CHECK_OPTION(num_samples >= 2, "num_samples", "must be >= 2");
-  GH_CHECK_OPTION(eval_cameras >= 1, "eval_cameras", "must be >= 1");
+  GH_CHECK_OPTION(eval_cameras >= 0, "eval_cameras", "must be >= 0 (0 = the run's own)");
   GH_CHECK_OPTION(metric_res >= 16 && metric_res <= 1024, "metric_res", "must lie in [16, 1024]");
-  ParseSeedList(eval_seeds, "eval_seeds");
+  if (!eval_seeds.empty()) ParseSeedList(eval_seeds, "eval_seeds");
 }
 
 void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
@@ -70,6 +105,8 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
   auto wants = [&](const char* n) {
     return std::find(names.begin(), names.end(), n) != names.end();
   };
+  const bool held_out = wants("fidelity") || wants("id");
+  const HeldOutSet held = held_out ? ResolveHeldOutSet(o, renderer.snapshot()) : HeldOutSet{};
   Json base = Json::object();
   base["snapshot"] = fs::path(renderer.snapshot()).filename().string();
   base["timestamp"] = io::NowUtcIso8601();
@@ -82,9 +119,11 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
   if (wants("fidelity")) {
     LogHeading("Fidelity to the teacher (held-out seeds)");
     Timer timer;
+    LogInfo("held-out set: seeds %s x %d camera%s (%s)", held.seeds.c_str(), held.cameras,
+            held.cameras == 1 ? "" : "s", held.source.c_str());
     FidelitySet set;
-    set.seeds = ParseSeedList(o.eval_seeds, "eval_seeds");
-    set.cameras = o.eval_cameras;
+    set.seeds = ParseSeedList(held.seeds, "eval_seeds");
+    set.cameras = held.cameras;
     set.resolution = o.metric_res;
     std::vector<Image> grid;  // per held-out seed (first 8): teacher, student, |error| x 2
     const FidelityEvaluation evaluation(set);
@@ -96,6 +135,8 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
     LogInfo("fidelity grid (teacher | student | 2 |error|, first camera of each seed): %s",
             grid_path.string().c_str());
     line["num_views"] = evaluation.Views();
+    line["eval_seeds"] = held.seeds;
+    line["eval_cameras"] = held.cameras;
     line["resolution"] = o.metric_res;
     line["total_time"] = timer.Seconds();
     AppendMetric(run_dir, "fidelity", line);
@@ -112,7 +153,7 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
       line["skipped"] = "no --id-net given";
     } else {
       IdentityNetwork net(o.id_net, o.device);
-      const auto seeds = ParseSeedList(o.eval_seeds, "eval_seeds");
+      const auto seeds = ParseSeedList(held.seeds, "eval_seeds");
       double total = 0;
       int pairs = 0;
       for (uint32_t seed : seeds) {

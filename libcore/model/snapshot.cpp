@@ -151,6 +151,17 @@ Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& d
   return g;
 }
 
+Json LoadSnapshotOptions(const std::string& snapshot_path) {
+  auto archive = OpenSnapshot(snapshot_path);
+  c10::IValue text;
+  if (!archive.try_read("options", text) || !text.isString())
+    throw InputError(snapshot_path, "snapshot records no options");
+  Json options = Json::parse(text.toStringRef(), nullptr, /*allow_exceptions=*/false);
+  if (!options.is_object())
+    throw InputError(snapshot_path, "snapshot's options are not a JSON object");
+  return options;
+}
+
 std::string FindLatestSnapshot(const std::string& dir) {
   if (!fs::is_directory(dir)) return "";
   const std::regex pattern(R"(network-snapshot-(\d+)\.pt)");

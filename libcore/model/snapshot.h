@@ -40,6 +40,8 @@ void MoveAdamState(torch::optim::Adam& opt, const torch::Device& device);
 // The EMA generator of a snapshot (eval mode) on `device`.
 Generator LoadGenerator(const std::string& snapshot_path,
                         const torch::Device& device = torch::kCPU);
+// The options of the run that wrote the snapshot, as recorded (InputError when missing or bad).
+Json LoadSnapshotOptions(const std::string& snapshot_path);
 // The newest network-snapshot-*.pt in `dir` ("" if none).
 std::string FindLatestSnapshot(const std::string& dir);
 

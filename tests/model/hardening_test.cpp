@@ -121,6 +121,26 @@ TEST_F(TrainHardening, CorruptSnapshotIsOneLineInputError) {
   EXPECT_THROW(ValidateLoadedGenerator(*g, "x.pt"), InputError);
 }
 
+// A snapshot records its run's options (render reads the held-out set from them); a cut file is
+// an InputError naming it.
+TEST_F(TrainHardening, SnapshotRecordsTheRunsOptions) {
+  TrainOptions o = Options("options");
+  o.eval_seeds = "7-8";
+  const TrainSummary s = Train(o);
+  const Json recorded = LoadSnapshotOptions(s.last_snapshot);
+  EXPECT_EQ(recorded.at("eval_seeds"), "7-8");
+  EXPECT_EQ(recorded.at("batch"), o.batch);
+  const fs::path cut = dir_->path() / "cut.pt";
+  const std::string bytes = ReadBytes(s.last_snapshot);
+  std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  try {
+    LoadSnapshotOptions(cut.string());
+    ADD_FAILURE() << "a cut snapshot gave options";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.path(), cut.string());
+  }
+}
+
 // Identical runs write byte-identical snapshot files (farms compare them by hash).
 TEST_F(TrainHardening, IdenticalRunsWriteIdenticalSnapshotFiles) {
   // The same folder both times: the options (with --out) are part of the snapshot.

@@ -9,8 +9,6 @@
 #include <chrono>
 #include <fstream>
 #include <functional>
-#include <map>
-#include <sstream>
 #include <thread>
 #include <type_traits>
 
@@ -240,34 +238,6 @@ TEST(TrainProfiles, ShippedProfilesParseAndCheck) {
     EXPECT_EQ(o.profile, name);
   }
   EXPECT_THROW(FindTrainProfile("no-such-profile"), OptionError);
-}
-
-// The pipeline's evaluate stage scores the held-out set each profile's run scores itself on
-// (configs/pipeline/profiles.tsv EVAL_SEEDS / EVAL_CAMERAS against the train profile's options).
-TEST(TrainProfiles, PipelineEvaluatesTheTrainProfilesHeldOutSet) {
-  for (const char* column : {"tiny", "quick", "cpu", "paper"}) {
-    std::string out;
-    ASSERT_EQ(
-        test::RunCommand(
-            "cd " + std::string(GH_SOURCE_DIR) + " && scripts/pipeline-profile.sh " + column, &out),
-        0)
-        << out;
-    std::map<std::string, std::string> vars;
-    std::istringstream lines(out);
-    for (std::string line; std::getline(lines, line);) {
-      const size_t eq = line.find(":=");
-      if (eq != std::string::npos) vars[line.substr(0, eq)] = line.substr(eq + 2);
-    }
-    ASSERT_TRUE(vars.count("TRAIN_PROFILE") && vars.count("EVAL_SEEDS") &&
-                vars.count("EVAL_CAMERAS"))
-        << column << ":\n"
-        << out;
-    const std::string path =
-        std::string(GH_SOURCE_DIR) + "/configs/train/" + vars["TRAIN_PROFILE"] + ".json";
-    const TrainOptions o = ReadJson(path).get<TrainOptions>();
-    EXPECT_EQ(vars["EVAL_SEEDS"], o.eval_seeds) << column;
-    EXPECT_EQ(vars["EVAL_CAMERAS"], std::to_string(o.eval_cameras)) << column;
-  }
 }
 
 // Every architecture option reaches the generator's config, under its own name (g_channel_base

@@ -303,7 +303,8 @@ TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
 }
 
 // The trainer's per-snapshot fidelity and `render --metrics fidelity` are one protocol: on the
-// same snapshot, held-out seeds, cameras and resolution they give the same figures.
+// same snapshot, held-out seeds, cameras and resolution they give the same figures. Render reads
+// the run's held-out set from the snapshot when none is given.
 TEST_F(AppTest, TrainAndRenderMeasureFidelityAlike) {
   test::TempDir dir;
   model::TrainOptions t = test::TinyTrainOptions(*root_, (dir.path() / "run").string());
@@ -325,18 +326,45 @@ TEST_F(AppTest, TrainAndRenderMeasureFidelityAlike) {
   o.network = s.last_snapshot;
   o.normals = false;
   o.metrics = "fidelity";
-  o.eval_seeds = t.eval_seeds;
-  o.eval_cameras = t.eval_cameras;
   o.metric_res = t.image_res;
+  ASSERT_EQ(o.eval_seeds, "");  // the defaults: the run's own set
+  ASSERT_EQ(o.eval_cameras, 0);
   stages::Render::Run(o);
   const std::string text = ReadText(dir.path() / "run" / "metric-fidelity.jsonl");
   const std::string last = text.substr(text.rfind('\n', text.size() - 2) + 1);
-  const Json rendered = Json::parse(last).at("results");
+  const Json line = Json::parse(last);
+  EXPECT_EQ(line.at("eval_seeds"), t.eval_seeds);
+  EXPECT_EQ(line.at("eval_cameras"), t.eval_cameras);
+  EXPECT_EQ(line.at("num_views"), 4);
+  const Json& rendered = line.at("results");
   for (const char* key : {"psnr", "ssim", "mask_iou", "seg_miou_face_hair", "mask_spill_share",
                           "mesh_spill_share", "swap_hair_change", "swap_face_change"}) {
     EXPECT_EQ(rendered.at(key).get<double>(), trained.at(key).get<double>()) << key;
   }
   EXPECT_FALSE(rendered.contains("psnr_baseline"));  // render measures no baseline
+  // Given options win, one at a time: one of the run's seeds, the run's cameras.
+  o.eval_seeds = "101";
+  stages::Render::Run(o);
+  const std::string more = ReadText(dir.path() / "run" / "metric-fidelity.jsonl");
+  const Json given = Json::parse(more.substr(more.rfind('\n', more.size() - 2) + 1));
+  EXPECT_EQ(given.at("eval_seeds"), "101");
+  EXPECT_EQ(given.at("eval_cameras"), t.eval_cameras);
+  EXPECT_EQ(given.at("num_views"), 2);
+}
+
+// A run that scored no held-out set while training: render falls back to 16 seeds x 4 cameras.
+TEST_F(AppTest, FidelityOfARunWithoutAHeldOutSetUsesTheDefaultSet) {
+  test::TempDir dir;
+  stages::RenderOptions o = Render(dir.path(), "0", "0");
+  o.normals = false;
+  o.metrics = "fidelity";
+  o.metric_res = 16;
+  stages::Render::Run(o);  // the fixture's run: eval_seeds "" and eval_cameras 0
+  const std::string text = ReadText(*root_ / "run" / "metric-fidelity.jsonl");
+  const Json line = Json::parse(text.substr(text.rfind('\n', text.size() - 2) + 1));
+  EXPECT_EQ(line.at("eval_seeds"), "1000000-1000015");
+  EXPECT_EQ(line.at("eval_cameras"), 4);
+  EXPECT_EQ(line.at("num_views"), 64);
 }
 
 // Starts a new peak (VmHWM) at the current resident memory; false where Linux does not offer it.
