@@ -4,6 +4,7 @@
 // a real cluster in tests/farm.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -150,3 +151,16 @@ TEST(PipelineTest, TinyProfileRunsEveryStageAndRerunsOnlyWhatIsStale) {
 }
 
 }  // namespace
+
+// An unknown profile stops make before any stage, in one line that names the profiles there are.
+TEST(PipelineTest, UnknownProfileIsOneLineNamingTheProfiles) {
+  if (gh::test::RunCommand("command -v make >/dev/null") != 0) GTEST_SKIP() << "make not found";
+  std::string log;
+  const int rc = gh::test::RunCommand("make --no-print-directory -C '" GH_SOURCE_DIR
+                                      "' -f Makefile.pipeline PROFILE=nosuch SKIP_BUILD=1 -n 2>&1",
+                                      &log);
+  EXPECT_NE(rc, 0);
+  EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 1) << log;
+  EXPECT_NE(log.find("PROFILE=nosuch: no such profile"), std::string::npos) << log;
+  EXPECT_NE(log.find("tiny, quick, cpu, paper"), std::string::npos) << log;
+}
