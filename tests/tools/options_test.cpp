@@ -6,6 +6,7 @@
 
 #include <fstream>
 #include <string>
+#include <type_traits>
 
 #include "stages/build_pca.h"
 #include "stages/capture.h"
@@ -29,10 +30,18 @@ template <typename Stage>
 void ExpectHelpListsEveryOption(const std::string& command) {
   std::string help;
   ASSERT_EQ(RunCommand(command + " --help", &help), 0) << help;
+  EXPECT_EQ(help.find("{false}"), std::string::npos) << command << ": CLI11's raw flag names\n"
+                                                     << help;
   typename Stage::Options options;
   int count = 0;
-  options.VisitOptions([&](auto&, const gh::OptionInfo& info) {
+  options.VisitOptions([&](auto& field, const gh::OptionInfo& info) {
     ++count;
+    if constexpr (std::is_same_v<std::decay_t<decltype(field)>, bool>) {
+      const std::string negated = "--no-" + gh::FlagFor(info.name).substr(2);
+      const size_t at = help.find(negated);
+      const char after = at == std::string::npos ? 'x' : help[at + negated.size()];
+      EXPECT_TRUE(after == ' ' || after == '\n') << command << " --help lacks " << negated;
+    }
     EXPECT_NE(help.find(gh::FlagFor(info.name)), std::string::npos)
         << command << " --help lacks " << gh::FlagFor(info.name) << "\n"
         << help;

@@ -26,6 +26,16 @@ struct IsVector : std::false_type {};
 template <typename T>
 struct IsVector<std::vector<T>> : std::true_type {};
 
+// CLI11 (2.1) names a negated flag `--no-x{false}` in the help; the help names it `--no-x`.
+class HelpFormatter : public CLI::Formatter {
+ public:
+  std::string make_option_name(const CLI::Option* opt, bool is_positional) const override {
+    std::string name = CLI::Formatter::make_option_name(opt, is_positional);
+    for (size_t at; (at = name.find("{false}")) != std::string::npos;) name.erase(at, 7);
+    return name;
+  }
+};
+
 // Adds one flag per option of `options` to `app`.
 template <typename Options>
 void AddOptionFlags(CLI::App* app, Options& options) {
@@ -162,6 +172,7 @@ inline int RunStages(CLI::App& app, std::vector<std::unique_ptr<StageBase>>& sta
 template <typename S>
 int Main(int argc, char** argv) {
   CLI::App app{S::kSummary, S::kName};
+  app.formatter(std::make_shared<HelpFormatter>());
   std::vector<std::unique_ptr<StageBase>> stages;
   stages.push_back(std::make_unique<Stage<S>>(&app));
   return RunStages(app, stages, argc, argv);
@@ -171,6 +182,7 @@ int Main(int argc, char** argv) {
 template <typename... S>
 int MainWithSubcommands(const char* name, const char* summary, int argc, char** argv) {
   CLI::App app{summary, name};
+  app.formatter(std::make_shared<HelpFormatter>());  // before add_subcommand, which copies it
   app.require_subcommand(1);
   std::vector<std::unique_ptr<StageBase>> stages;
   (stages.push_back(std::make_unique<Stage<S>>(app.add_subcommand(S::kName, S::kSummary))), ...);
