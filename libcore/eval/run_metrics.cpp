@@ -15,7 +15,6 @@
 #include "eval/fidelity.h"
 #include "eval/metrics.h"
 #include "io/runrecord.h"
-#include "model/snapshot.h"
 #include "model/train.h"
 
 namespace gh::eval {
@@ -55,22 +54,19 @@ struct HeldOutSet {
   std::string source;  // for the log
 };
 
-HeldOutSet ResolveHeldOutSet(const MetricsOptions& o, const std::string& snapshot) {
+HeldOutSet ResolveHeldOutSet(const MetricsOptions& o, const model::HeadRenderer& renderer) {
   HeldOutSet set{o.eval_seeds, o.eval_cameras, "--eval-seeds / --eval-cameras"};
   if (!set.seeds.empty() && set.cameras > 0) return set;
   std::string run_seeds;
   int run_cameras = 0;
-  if (!snapshot.empty()) {
-    const Json run = model::LoadSnapshotOptions(snapshot);
-    try {
-      run_seeds = run.value("eval_seeds", std::string());
-      run_cameras = run.value("eval_cameras", 0);
-      if (!run_seeds.empty()) ParseSeedList(run_seeds, "eval_seeds");
-    } catch (const std::exception& e) {
-      throw InputError(
-          snapshot,
-          std::string("bad eval_seeds / eval_cameras in the run's options (") + e.what() + ")");
-    }
+  try {
+    run_seeds = renderer.run_options().value("eval_seeds", std::string());
+    run_cameras = renderer.run_options().value("eval_cameras", 0);
+    if (!run_seeds.empty()) ParseSeedList(run_seeds, "eval_seeds");
+  } catch (const std::exception& e) {
+    throw InputError(renderer.snapshot(), std::string("bad eval_seeds / eval_cameras in the "
+                                                      "run's options (") +
+                                              e.what() + ")");
   }
   const bool from_run = !run_seeds.empty() && run_cameras > 0;
   if (set.seeds.empty()) set.seeds = from_run ? run_seeds : "1000000-1000015";
@@ -105,8 +101,8 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
   auto wants = [&](const char* n) {
     return std::find(names.begin(), names.end(), n) != names.end();
   };
-  const bool held_out = wants("fidelity") || wants("id");
-  const HeldOutSet held = held_out ? ResolveHeldOutSet(o, renderer.snapshot()) : HeldOutSet{};
+  const bool held_out = wants("fidelity") || (wants("id") && !o.id_net.empty());
+  const HeldOutSet held = held_out ? ResolveHeldOutSet(o, renderer) : HeldOutSet{};
   Json base = Json::object();
   base["snapshot"] = fs::path(renderer.snapshot()).filename().string();
   base["timestamp"] = io::NowUtcIso8601();
@@ -176,6 +172,7 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
       }
       line["results"] = {{"id_consistency", total / std::max(pairs, 1)}};
       line["num_pairs"] = pairs;
+      line["eval_seeds"] = held.seeds;
     }
     AppendMetric(run_dir, "id", line);
   }

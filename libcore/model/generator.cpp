@@ -332,8 +332,11 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
   // |raw| 3.45 an exactly zero gradient, and a branch whose texels all cross it never learns a
   // colour again (issue 21). float's tanh still rounds to +-1 from |raw| ~9 on.
   g.rgb = 0.5 + 0.5 * torch::tanh(raw.index({"...", Slice(10, 13)}));
-  g.opacities = (1.002 * torch::sigmoid(raw.select(-1, 13) + Logit(config_.opacity_init)) - 0.001)
-                    .clamp(0.0, 1.0);
+  // Opacities unclamped for the same reason: behind the old 1.002-scaled, clamped sigmoid every
+  // Gaussian past raw ~+6.9 was exactly opaque with a zero gradient (13-19 % of the quick
+  // profile's Gaussians). float's sigmoid still rounds to 1 from raw ~+16.6; on the low side the
+  // renderer's 1/255 cut-off (raw ~-5.5) comes before the old clamp's zero did.
+  g.opacities = torch::sigmoid(raw.select(-1, 13) + Logit(config_.opacity_init));
   return g;
 }
 

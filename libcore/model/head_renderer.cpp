@@ -98,7 +98,7 @@ Image DepthToImage(const Image& depth) {
 HeadRenderer::HeadRenderer(const std::string& snapshot_path, const std::string& device, int threads)
     : snapshot_(ResolveSnapshot(snapshot_path)), device_(ParseTorchDevice(device)) {
   if (threads > 0) torch::set_num_threads(threads);
-  generator_ = model::LoadGenerator(snapshot_, device_);
+  generator_ = model::LoadGenerator(snapshot_, device_, &run_options_);
   generator_->eval();
   ReadTemplates();
 }

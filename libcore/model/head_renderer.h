@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "base/camera.h"
+#include "base/fileio.h"
 #include "base/image.h"
 #include "base/mesh.h"
 #include "model/generator.h"
@@ -58,10 +59,13 @@ class HeadRenderer {
 
   model::Generator& generator() { return generator_; }
   const std::string& snapshot() const { return snapshot_; }
+  // The options of the snapshot's training run (an empty object for a generator in memory).
+  const Json& run_options() const { return run_options_; }
 
  private:
   void ReadTemplates();
   std::string snapshot_;
+  Json run_options_ = Json::object();
   torch::Device device_;
   model::Generator generator_{nullptr};
   TriMesh face_template_, hair_template_;

@@ -34,6 +34,15 @@ GeneratorConfig ReadGeneratorConfig(torch::serialize::InputArchive& archive,
   return config;
 }
 
+Json ReadRunOptions(torch::serialize::InputArchive& archive, const std::string& path) {
+  c10::IValue text;
+  if (!archive.try_read("options", text) || !text.isString())
+    throw InputError(path, "snapshot records no options");
+  Json options = Json::parse(text.toStringRef(), nullptr, /*allow_exceptions=*/false);
+  if (!options.is_object()) throw InputError(path, "snapshot's options are not a JSON object");
+  return options;
+}
+
 int64_t ReadInt(torch::serialize::InputArchive& archive, const char* key) {
   c10::IValue v;
   if (!archive.try_read(key, v) || !v.isInt()) throw Error(std::string("no integer '") + key + "'");
@@ -131,8 +140,10 @@ void MoveAdamState(torch::optim::Adam& opt, const torch::Device& device) {
   }
 }
 
-Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& device) {
+Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& device,
+                        Json* run_options) {
   auto archive = OpenSnapshot(snapshot_path);
+  if (run_options) *run_options = ReadRunOptions(archive, snapshot_path);
   Generator g(ReadGeneratorConfig(archive, snapshot_path));
   try {
     torch::serialize::InputArchive sub;
@@ -149,17 +160,6 @@ Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& d
   g->to(device);
   g->eval();
   return g;
-}
-
-Json LoadSnapshotOptions(const std::string& snapshot_path) {
-  auto archive = OpenSnapshot(snapshot_path);
-  c10::IValue text;
-  if (!archive.try_read("options", text) || !text.isString())
-    throw InputError(snapshot_path, "snapshot records no options");
-  Json options = Json::parse(text.toStringRef(), nullptr, /*allow_exceptions=*/false);
-  if (!options.is_object())
-    throw InputError(snapshot_path, "snapshot's options are not a JSON object");
-  return options;
 }
 
 std::string FindLatestSnapshot(const std::string& dir) {

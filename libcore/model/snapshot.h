@@ -37,11 +37,10 @@ TrainState LoadSnapshot(const std::string& path, const TrainNetworks& nets);
 // Adam's moment estimates to `device` (a loaded optimizer keeps them where they were read).
 void MoveAdamState(torch::optim::Adam& opt, const torch::Device& device);
 
-// The EMA generator of a snapshot (eval mode) on `device`.
-Generator LoadGenerator(const std::string& snapshot_path,
-                        const torch::Device& device = torch::kCPU);
-// The options of the run that wrote the snapshot, as recorded (InputError when missing or bad).
-Json LoadSnapshotOptions(const std::string& snapshot_path);
+// The EMA generator of a snapshot (eval mode) on `device`; where asked, the options of the run
+// that wrote it, as recorded (InputError when missing or not a JSON object).
+Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& device = torch::kCPU,
+                        Json* run_options = nullptr);
 // The newest network-snapshot-*.pt in `dir` ("" if none).
 std::string FindLatestSnapshot(const std::string& dir);
 

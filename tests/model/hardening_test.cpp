@@ -127,14 +127,15 @@ TEST_F(TrainHardening, SnapshotRecordsTheRunsOptions) {
   TrainOptions o = Options("options");
   o.eval_seeds = "7-8";
   const TrainSummary s = Train(o);
-  const Json recorded = LoadSnapshotOptions(s.last_snapshot);
+  Json recorded;
+  LoadGenerator(s.last_snapshot, torch::kCPU, &recorded);
   EXPECT_EQ(recorded.at("eval_seeds"), "7-8");
   EXPECT_EQ(recorded.at("batch"), o.batch);
   const fs::path cut = dir_->path() / "cut.pt";
   const std::string bytes = ReadBytes(s.last_snapshot);
   std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
   try {
-    LoadSnapshotOptions(cut.string());
+    LoadGenerator(cut.string(), torch::kCPU, &recorded);
     ADD_FAILURE() << "a cut snapshot gave options";
   } catch (const InputError& e) {
     EXPECT_EQ(e.path(), cut.string());

@@ -133,6 +133,10 @@ TEST(PipelineTest, TinyProfileRunsEveryStageAndRerunsOnlyWhatIsStale) {
   EXPECT_EQ(fidelity.at("metric"), "fidelity");
   const double psnr = fidelity.at("results").at("psnr").get<double>();
   EXPECT_TRUE(psnr > 3.0 && psnr < 60.0) << psnr;
+  // The evaluate stage (the last line) scored the tiny train profile's held-out set, 2 x 2.
+  EXPECT_EQ(fidelity.at("eval_seeds"), "1000000-1000001");
+  EXPECT_EQ(fidelity.at("eval_cameras"), 2);
+  EXPECT_EQ(fidelity.at("num_views"), 4);
 
   // A finished run is up to date.
   ASSERT_EQ(gh::test::RunCommand(Make(out, "-n"), &log), 0) << log;
@@ -150,17 +154,18 @@ TEST(PipelineTest, TinyProfileRunsEveryStageAndRerunsOnlyWhatIsStale) {
   EXPECT_EQ(log.find("tools/build-pca"), std::string::npos) << log;
 }
 
-}  // namespace
-
 // An unknown profile stops make before any stage, in one line that names the profiles there are.
 TEST(PipelineTest, UnknownProfileIsOneLineNamingTheProfiles) {
   if (gh::test::RunCommand("command -v make >/dev/null") != 0) GTEST_SKIP() << "make not found";
   std::string log;
-  const int rc = gh::test::RunCommand("make --no-print-directory -C '" GH_SOURCE_DIR
-                                      "' -f Makefile.pipeline PROFILE=nosuch SKIP_BUILD=1 -n 2>&1",
-                                      &log);
+  const int rc = gh::test::RunCommand(
+      "env -u MAKEFLAGS -u MFLAGS -u MAKELEVEL make --no-print-directory -C '" GH_SOURCE_DIR
+      "' -f Makefile.pipeline PROFILE=nosuch SKIP_BUILD=1 -n 2>&1",
+      &log);
   EXPECT_NE(rc, 0);
   EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 1) << log;
   EXPECT_NE(log.find("PROFILE=nosuch: no such profile"), std::string::npos) << log;
   EXPECT_NE(log.find("tiny, quick, cpu, paper"), std::string::npos) << log;
 }
+
+}  // namespace

@@ -30,8 +30,10 @@ struct IsVector<std::vector<T>> : std::true_type {};
 class HelpFormatter : public CLI::Formatter {
  public:
   std::string make_option_name(const CLI::Option* opt, bool is_positional) const override {
+    static const std::string kNegated = "{false}";
     std::string name = CLI::Formatter::make_option_name(opt, is_positional);
-    for (size_t at; (at = name.find("{false}")) != std::string::npos;) name.erase(at, 7);
+    for (size_t at; (at = name.find(kNegated)) != std::string::npos;)
+      name.erase(at, kNegated.size());
     return name;
   }
 };
