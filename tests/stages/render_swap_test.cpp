@@ -25,6 +25,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The last line of a run folder's metric-<name>.jsonl, parsed.
+Json LastMetricLine(const fs::path& jsonl) {
+  const std::string text = ReadText(jsonl);
+  return Json::parse(text.substr(text.rfind('\n', text.size() - 2) + 1));
+}
+
 // One tiny training run shared by every test of this file (a few steps: a real snapshot).
 class AppTest : public ::testing::Test {
  protected:
@@ -53,6 +59,14 @@ class AppTest : public ::testing::Test {
     o.res = 40;
     o.out = out.string();
     o.threads = 1;
+    return o;
+  }
+  // Render options that compute `metrics` on one frontal view of seed 0, without normals.
+  static stages::RenderOptions Metrics(const fs::path& out, const std::string& metrics, int res) {
+    stages::RenderOptions o = Render(out, "0", "0");
+    o.normals = false;
+    o.metrics = metrics;
+    o.metric_res = res;
     return o;
   }
   static fs::path* root_;
@@ -243,13 +257,10 @@ TEST_F(AppTest, SwapBatchInterpolationAndCfgOutputs) {
 
 TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
   test::TempDir dir;
-  stages::RenderOptions o = Render(dir.path(), "0", "0");
-  o.normals = false;
-  o.metrics = "fid,fid_swap,fidelity,id";
+  stages::RenderOptions o = Metrics(dir.path(), "fid,fid_swap,fidelity,id", 32);
   o.num_samples = 12;
   o.eval_seeds = "100-101";
   o.eval_cameras = 2;
-  o.metric_res = 32;
   o.data = (*root_ / "data").string();
   stages::Render::Run(o);
   const fs::path run = *root_ / "run";
@@ -322,17 +333,12 @@ TEST_F(AppTest, TrainAndRenderMeasureFidelityAlike) {
                           "swap_hair_change", "swap_face_change"}) {
     EXPECT_TRUE(trained.contains(key)) << key;
   }
-  stages::RenderOptions o = Render(dir.path() / "render", "0", "0");
+  stages::RenderOptions o = Metrics(dir.path() / "render", "fidelity", t.image_res);
   o.network = s.last_snapshot;
-  o.normals = false;
-  o.metrics = "fidelity";
-  o.metric_res = t.image_res;
   ASSERT_EQ(o.eval_seeds, "");  // the defaults: the run's own set
   ASSERT_EQ(o.eval_cameras, 0);
   stages::Render::Run(o);
-  const std::string text = ReadText(dir.path() / "run" / "metric-fidelity.jsonl");
-  const std::string last = text.substr(text.rfind('\n', text.size() - 2) + 1);
-  const Json line = Json::parse(last);
+  const Json line = LastMetricLine(dir.path() / "run" / "metric-fidelity.jsonl");
   EXPECT_EQ(line.at("eval_seeds"), t.eval_seeds);
   EXPECT_EQ(line.at("eval_cameras"), t.eval_cameras);
   EXPECT_EQ(line.at("num_views"), 4);
@@ -345,8 +351,7 @@ TEST_F(AppTest, TrainAndRenderMeasureFidelityAlike) {
   // Given options win, one at a time: one of the run's seeds, the run's cameras.
   o.eval_seeds = "101";
   stages::Render::Run(o);
-  const std::string more = ReadText(dir.path() / "run" / "metric-fidelity.jsonl");
-  const Json given = Json::parse(more.substr(more.rfind('\n', more.size() - 2) + 1));
+  const Json given = LastMetricLine(dir.path() / "run" / "metric-fidelity.jsonl");
   EXPECT_EQ(given.at("eval_seeds"), "101");
   EXPECT_EQ(given.at("eval_cameras"), t.eval_cameras);
   EXPECT_EQ(given.at("num_views"), 2);
@@ -355,13 +360,9 @@ TEST_F(AppTest, TrainAndRenderMeasureFidelityAlike) {
 // A run that scored no held-out set while training: render falls back to 16 seeds x 4 cameras.
 TEST_F(AppTest, FidelityOfARunWithoutAHeldOutSetUsesTheDefaultSet) {
   test::TempDir dir;
-  stages::RenderOptions o = Render(dir.path(), "0", "0");
-  o.normals = false;
-  o.metrics = "fidelity";
-  o.metric_res = 16;
+  stages::RenderOptions o = Metrics(dir.path(), "fidelity", 16);
   stages::Render::Run(o);  // the fixture's run: eval_seeds "" and eval_cameras 0
-  const std::string text = ReadText(*root_ / "run" / "metric-fidelity.jsonl");
-  const Json line = Json::parse(text.substr(text.rfind('\n', text.size() - 2) + 1));
+  const Json line = LastMetricLine(*root_ / "run" / "metric-fidelity.jsonl");
   EXPECT_EQ(line.at("eval_seeds"), "1000000-1000015");
   EXPECT_EQ(line.at("eval_cameras"), 4);
   EXPECT_EQ(line.at("num_views"), 64);
@@ -404,20 +405,13 @@ TEST_F(AppTest, DistributionMetricsMemoryDoesNotGrowWithTheSampleCount) {
   fs::copy_file(data / "latents.npy", many / "latents.npy");
 
   auto peak_growth_mb = [&](int samples, Json* line) {
-    stages::RenderOptions o = Render(dir / "out");
-    o.seeds = "0";
-    o.yaws = "0";
-    o.normals = false;
-    o.metrics = "fid,fid_swap";
+    stages::RenderOptions o = Metrics(dir / "out", "fid,fid_swap", 64);
     o.data = many.string();
     o.num_samples = samples;
-    o.metric_res = 64;
     EXPECT_TRUE(ResetPeakRss());
     const double before = PeakRssMb();  // the resident memory now
     stages::Render::Run(o);
-    const std::string text = ReadText(*root_ / "run" / "metric-fd_builtin.jsonl");
-    const std::string last = text.substr(text.rfind('\n', text.size() - 2) + 1);
-    *line = Json::parse(last);
+    *line = LastMetricLine(*root_ / "run" / "metric-fd_builtin.jsonl");
     return line->at("peak_rss_mb").get<double>() - before;
   };
   Json small, large;
