@@ -332,11 +332,12 @@ GaussianBatch GeneratorImpl::Activate(const torch::Tensor& texture,
   // |raw| 3.45 an exactly zero gradient, and a branch whose texels all cross it never learns a
   // colour again (issue 21). float's tanh still rounds to +-1 from |raw| ~9 on.
   g.rgb = 0.5 + 0.5 * torch::tanh(raw.index({"...", Slice(10, 13)}));
-  // Opacities unclamped for the same reason: behind the old 1.002-scaled, clamped sigmoid every
-  // Gaussian past raw ~+6.9 was exactly opaque with a zero gradient (13-19 % of the quick
-  // profile's Gaussians). float's sigmoid still rounds to 1 from raw ~+16.6; on the low side the
-  // renderer's 1/255 cut-off (raw ~-5.5) comes before the old clamp's zero did.
-  g.opacities = torch::sigmoid(raw.select(-1, 13) + Logit(config_.opacity_init));
+  // The opacity keeps its clamp, and with it a zero gradient past raw ~+-6.9 (13-19 % of the quick
+  // profile's Gaussians sit at exactly 1). A plain sigmoid was measured (quick, 256 held-out seeds
+  // x 1 camera): hair luma corr 0.699 vs 0.686, but face luma 0.956 vs 0.966, face colour
+  // error/spread 0.375 vs 0.336, mIoU 0.784 vs 0.800; so not adopted.
+  g.opacities = (1.002 * torch::sigmoid(raw.select(-1, 13) + Logit(config_.opacity_init)) - 0.001)
+                    .clamp(0.0, 1.0);
   return g;
 }
 

@@ -36,8 +36,8 @@ GeneratorConfig ReadGeneratorConfig(torch::serialize::InputArchive& archive,
 
 Json ReadRunOptions(torch::serialize::InputArchive& archive, const std::string& path) {
   c10::IValue text;
-  if (!archive.try_read("options", text) || !text.isString())
-    throw InputError(path, "snapshot records no options");
+  if (!archive.try_read("options", text)) return Json::object();  // a snapshot made elsewhere
+  if (!text.isString()) throw InputError(path, "snapshot's options are not text");
   Json options = Json::parse(text.toStringRef(), nullptr, /*allow_exceptions=*/false);
   if (!options.is_object()) throw InputError(path, "snapshot's options are not a JSON object");
   return options;

@@ -38,7 +38,8 @@ TrainState LoadSnapshot(const std::string& path, const TrainNetworks& nets);
 void MoveAdamState(torch::optim::Adam& opt, const torch::Device& device);
 
 // The EMA generator of a snapshot (eval mode) on `device`; where asked, the options of the run
-// that wrote it, as recorded (InputError when missing or not a JSON object).
+// that wrote it, as recorded (an empty object when it records none; InputError when they are not
+// a JSON object).
 Generator LoadGenerator(const std::string& snapshot_path, const torch::Device& device = torch::kCPU,
                         Json* run_options = nullptr);
 // The newest network-snapshot-*.pt in `dir` ("" if none).

@@ -141,25 +141,6 @@ TEST_F(GeneratorTest, ColourActivationHasNoDeadZone) {
   }
 }
 
-// Opacity likewise (the activation alone; the renderer drops opacities below 1/255): past the old
-// clamp's thresholds (raw +-6.9 around the initial logit) an opacity stays inside (0, 1) and still
-// moves with its raw value.
-TEST_F(GeneratorTest, OpacityActivationHasNoDeadZone) {
-  const int t = g_->config().texture_res;
-  auto theta = torch::zeros({1, g_->config().pca_components});
-  for (double raw : {-8.0, 8.0}) {
-    auto texture = torch::zeros({1, kTextureChannels, t, t});
-    texture.select(1, 13).fill_(raw);
-    texture.requires_grad_(true);
-    const auto out = g_->FromTextures(texture, texture, theta);
-    EXPECT_GT(out.hair.opacities.min().item<double>(), 0.0);
-    EXPECT_LT(out.hair.opacities.max().item<double>(), 1.0);
-    out.hair.opacities.sum().backward();
-    auto grad = texture.grad().select(1, 13).flatten(1).index_select(1, g_->hair_texel_index);
-    EXPECT_GT(grad.min().item<double>(), 1e-6) << "raw opacity " << raw;
-  }
-}
-
 // The squared RGB term (lambda_rgb_l2) sits beside the paper's L1 only when it is weighted, and is
 // the mean squared error of the render against the teacher image.
 TEST_F(GeneratorTest, SquaredRgbTermOnlyWhenWeighted) {
