@@ -49,30 +49,33 @@ void AppendMetric(const fs::path& run_dir, const std::string& name, const Json& 
 // the snapshot's run scored while it trained (its eval_seeds / eval_cameras), else 16 x 4. So a
 // profile's held-out set is declared once, in its training profile.
 struct HeldOutSet {
-  std::string seeds;
+  std::string text;             // as given or recorded, e.g. "1000000-1000063"
+  std::vector<uint32_t> seeds;  // parsed
   int cameras = 0;
   std::string source;  // for the log
 };
 
 HeldOutSet ResolveHeldOutSet(const MetricsOptions& o, const model::HeadRenderer& renderer) {
-  HeldOutSet set{o.eval_seeds, o.eval_cameras, "--eval-seeds / --eval-cameras"};
-  if (!set.seeds.empty() && set.cameras > 0) return set;
-  std::string run_seeds;
-  int run_cameras = 0;
-  try {
-    run_seeds = renderer.run_options().value("eval_seeds", std::string());
-    run_cameras = renderer.run_options().value("eval_cameras", 0);
-    if (!run_seeds.empty()) ParseSeedList(run_seeds, "eval_seeds");
-  } catch (const std::exception& e) {
-    throw InputError(renderer.snapshot(), std::string("bad eval_seeds / eval_cameras in the "
-                                                      "run's options (") +
-                                              e.what() + ")");
+  HeldOutSet set{o.eval_seeds, {}, o.eval_cameras, "--eval-seeds / --eval-cameras"};
+  if (set.text.empty() || set.cameras <= 0) {
+    std::string run_seeds;
+    int run_cameras = 0;
+    try {
+      run_seeds = renderer.run_options().value("eval_seeds", std::string());
+      run_cameras = renderer.run_options().value("eval_cameras", 0);
+      if (!run_seeds.empty()) ParseSeedList(run_seeds, "eval_seeds");
+    } catch (const std::exception& e) {
+      throw InputError(renderer.snapshot(), std::string("bad eval_seeds / eval_cameras in the "
+                                                        "run's options (") +
+                                                e.what() + ")");
+    }
+    const bool from_run = !run_seeds.empty() && run_cameras > 0;
+    if (set.text.empty()) set.text = from_run ? run_seeds : "1000000-1000015";
+    if (set.cameras <= 0) set.cameras = from_run ? run_cameras : 4;
+    set.source = from_run ? "the run's own where not given"
+                          : "the defaults where not given: the run scored no held-out set";
   }
-  const bool from_run = !run_seeds.empty() && run_cameras > 0;
-  if (set.seeds.empty()) set.seeds = from_run ? run_seeds : "1000000-1000015";
-  if (set.cameras <= 0) set.cameras = from_run ? run_cameras : 4;
-  set.source = from_run ? "the run's own where not given"
-                        : "the defaults where not given: the run scored no held-out set";
+  set.seeds = ParseSeedList(set.text, "eval_seeds");
   return set;
 }
 
@@ -115,10 +118,10 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
   if (wants("fidelity")) {
     LogHeading("Fidelity to the teacher (held-out seeds)");
     Timer timer;
-    LogInfo("held-out set: seeds %s x %d camera%s (%s)", held.seeds.c_str(), held.cameras,
+    LogInfo("held-out set: seeds %s x %d camera%s (%s)", held.text.c_str(), held.cameras,
             held.cameras == 1 ? "" : "s", held.source.c_str());
     FidelitySet set;
-    set.seeds = ParseSeedList(held.seeds, "eval_seeds");
+    set.seeds = held.seeds;
     set.cameras = held.cameras;
     set.resolution = o.metric_res;
     std::vector<Image> grid;  // per held-out seed (first 8): teacher, student, |error| x 2
@@ -131,7 +134,7 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
     LogInfo("fidelity grid (teacher | student | 2 |error|, first camera of each seed): %s",
             grid_path.string().c_str());
     line["num_views"] = evaluation.Views();
-    line["eval_seeds"] = held.seeds;
+    line["eval_seeds"] = held.text;
     line["eval_cameras"] = held.cameras;
     line["resolution"] = o.metric_res;
     line["total_time"] = timer.Seconds();
@@ -149,7 +152,7 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
       line["skipped"] = "no --id-net given";
     } else {
       IdentityNetwork net(o.id_net, o.device);
-      const auto seeds = ParseSeedList(held.seeds, "eval_seeds");
+      const auto& seeds = held.seeds;
       double total = 0;
       int pairs = 0;
       for (uint32_t seed : seeds) {
@@ -172,7 +175,7 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
       }
       line["results"] = {{"id_consistency", total / std::max(pairs, 1)}};
       line["num_pairs"] = pairs;
-      line["eval_seeds"] = held.seeds;
+      line["eval_seeds"] = held.text;
     }
     AppendMetric(run_dir, "id", line);
   }
