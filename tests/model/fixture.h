@@ -13,6 +13,7 @@
 #include "base/mesh.h"
 #include "geom/pca.h"
 #include "io/formats.h"
+#include "model/snapshot_io.h"
 #include "model/train.h"
 #include "stages/teacher.h"
 
@@ -109,6 +110,18 @@ inline void WriteTestInputs(const fs::path& root, int subjects, int views, int r
 }
 
 // Options of a very small model on the test inputs.
+// A snapshot as another tool might write it: the format, `g`'s config and weights as the EMA
+// generator, and `options` as the run's options where not null; nothing else.
+inline void WriteBareSnapshot(const fs::path& path, model::Generator& g, const char* options) {
+  torch::serialize::OutputArchive archive, ema;
+  archive.write("format", torch::IValue(std::string(io::kSnapshotFormat.name)));
+  archive.write("generator_config", torch::IValue(Json(g->config()).dump()));
+  g->save(ema);
+  archive.write("G_ema", ema);
+  if (options) archive.write("options", torch::IValue(std::string(options)));
+  model::WriteArchiveAtomic(path.string(), archive);
+}
+
 inline model::TrainOptions TinyTrainOptions(const fs::path& root, const std::string& out) {
   model::TrainOptions o;
   o.data = (root / "data").string();

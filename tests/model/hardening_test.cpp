@@ -147,21 +147,12 @@ TEST_F(TrainHardening, SnapshotRecordsTheRunsOptions) {
 TEST_F(TrainHardening, SnapshotOptionsMissingOrBad) {
   const TrainSummary s = Train(Options("options_made"));
   Generator g = LoadGenerator(s.last_snapshot);
-  auto write = [&](const fs::path& path, const char* options) {
-    torch::serialize::OutputArchive archive, ema;
-    archive.write("format", torch::IValue(std::string("3dgh.snapshot")));
-    archive.write("generator_config", torch::IValue(Json(g->config()).dump()));
-    g->save(ema);
-    archive.write("G_ema", ema);
-    if (options) archive.write("options", torch::IValue(std::string(options)));
-    WriteArchiveAtomic(path.string(), archive);
-  };
   const fs::path none = dir_->path() / "none.pt", bad = dir_->path() / "bad_options.pt";
-  write(none, nullptr);
+  test::WriteBareSnapshot(none, g, nullptr);
   Json options = Json::array();
   LoadGenerator(none.string(), torch::kCPU, &options);
   EXPECT_EQ(options, Json::object());
-  write(bad, "{\"eval_seeds\": ");
+  test::WriteBareSnapshot(bad, g, "{\"eval_seeds\": ");
   try {
     LoadGenerator(bad.string(), torch::kCPU, &options);
     ADD_FAILURE() << "options that are not JSON loaded";

@@ -207,13 +207,8 @@ TEST_F(TrainToolFaults, RenderRefusesCorruptSnapshotsInOneLine) {
   {
     Generator g = LoadGenerator(Unbroken());
     g->face_faces[0][0] = g->config().face_vertices + 5;
-    torch::serialize::OutputArchive archive, ema;
-    archive.write("format", torch::IValue(std::string("3dgh.snapshot")));
-    archive.write("generator_config", torch::IValue(Json(g->config()).dump()));
-    g->save(ema);
-    archive.write("G_ema", ema);
     cases.push_back({Run("bad_index.pt"), "face_faces"});
-    WriteArchiveAtomic(cases.back().first.string(), archive);
+    test::WriteBareSnapshot(cases.back().first, g, nullptr);
   }
   for (const auto& [snapshot, reason] : cases) {
     std::string out;
