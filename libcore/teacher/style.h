@@ -52,7 +52,11 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(
     ear_scale, neck_scale, skin_rgb, eye_rgb, lip_rgb, brow_rgb, hair_rgb, hair_length, hair_end_y,
     hair_volume, fringe, part_x, part_depth, curliness, ponytail, bun)
 
-// The style of latent z (needs at least 64 dimensions; only the first 64 are used).
+// The latent dimensions the style reads: z[0 .. kStyleLatentDims). A student that reads more of z
+// only sees noise in the rest (TeacherStyle.ReadsExactlyTheFirstStyleLatentDims holds this).
+constexpr int kStyleLatentDims = 27;
+
+// The style of latent z (needs at least 64 dimensions; reads the first kStyleLatentDims).
 TeacherStyle StyleFromLatent(const std::vector<double>& z);
 
 // Pearson correlations over the styles of seeds [first_seed, first_seed + count): hair length

@@ -15,6 +15,7 @@
 #include "base/error.h"
 #include "cuda_skip.h"
 #include "fixture.h"
+#include "teacher/style.h"
 #include "test_util.h"
 
 namespace gh::model {
@@ -238,6 +239,13 @@ TEST(TrainProfiles, ShippedProfilesParseAndCheck) {
     EXPECT_EQ(o.profile, name);
   }
   EXPECT_THROW(FindTrainProfile("no-such-profile"), OptionError);
+}
+
+// The quick profile trains on the procedural teacher: its student reads the latent dimensions the
+// teacher's style reads, no fewer (it could not learn them) and no more (noise to memorise).
+TEST(TrainProfiles, QuickReadsTheTeachersStyleDims) {
+  const Json quick = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/quick.json");
+  EXPECT_EQ(quick.at("z_dim").get<int>(), teacher::kStyleLatentDims);
 }
 
 // Every architecture option reaches the generator's config, under its own name (g_channel_base

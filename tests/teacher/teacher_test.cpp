@@ -44,6 +44,23 @@ TEST(TeacherStyle, IsAFunctionOfTheLatent) {
   EXPECT_THROW(teacher::StyleFromLatent(std::vector<double>(10, 0.0)), Error);
 }
 
+// Each of z[0 .. kStyleLatentDims) changes some subject's style when moved to either tail, and
+// no later dimension changes any: profiles size the student's z_dim by this.
+TEST(TeacherStyle, ReadsExactlyTheFirstStyleLatentDims) {
+  for (int k = 0; k < 64; ++k) {
+    bool changed = false;
+    for (uint32_t s = 0; s < 64 && !changed; ++s) {
+      std::vector<double> z = LatentFromSeed(s);
+      const std::string base = Json(teacher::StyleFromLatent(z)).dump();
+      for (double tail : {-3.5, 3.5}) {
+        z[k] = tail;
+        changed = changed || Json(teacher::StyleFromLatent(z)).dump() != base;
+      }
+    }
+    EXPECT_EQ(changed, k < teacher::kStyleLatentDims) << "z[" << k << "]";
+  }
+}
+
 TEST(TeacherStyle, StylesCoverTheRanges) {
   int buzz = 0, long_hair = 0, curly = 0, fringe = 0, pony = 0;
   for (uint32_t s = 0; s < 2000; ++s) {
