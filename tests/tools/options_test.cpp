@@ -37,10 +37,12 @@ void ExpectHelpListsEveryOption(const std::string& command) {
   options.VisitOptions([&](auto& field, const gh::OptionInfo& info) {
     ++count;
     if constexpr (std::is_same_v<std::decay_t<decltype(field)>, bool>) {
-      const std::string negated = "--no-" + gh::FlagFor(info.name).substr(2);
-      const size_t at = help.find(negated);
-      const char after = at == std::string::npos ? 'x' : help[at + negated.size()];
-      EXPECT_TRUE(after == ' ' || after == '\n') << command << " --help lacks " << negated;
+      // The flag column itself, "--x,--no-x": help texts of bools that default to on name --no-x.
+      const std::string flags =
+          gh::FlagFor(info.name) + ",--no-" + gh::FlagFor(info.name).substr(2);
+      const size_t at = help.find(flags);
+      const char after = at == std::string::npos ? 'x' : help[at + flags.size()];
+      EXPECT_TRUE(after == ' ' || after == '\n') << command << " --help lacks " << flags;
     }
     EXPECT_NE(help.find(gh::FlagFor(info.name)), std::string::npos)
         << command << " --help lacks " << gh::FlagFor(info.name) << "\n"
