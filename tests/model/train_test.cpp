@@ -241,11 +241,13 @@ TEST(TrainProfiles, ShippedProfilesParseAndCheck) {
   EXPECT_THROW(FindTrainProfile("no-such-profile"), OptionError);
 }
 
-// The quick profile trains on the procedural teacher: its student reads the latent dimensions the
-// teacher's style reads, no fewer (it could not learn them) and no more (noise to memorise).
-TEST(TrainProfiles, QuickReadsTheTeachersStyleDims) {
-  const Json quick = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/quick.json");
-  EXPECT_EQ(quick.at("z_dim").get<int>(), teacher::kStyleLatentDims);
+// The quick and cpu profiles train on the procedural teacher: their student reads the latent
+// dimensions the teacher's style reads, no fewer (it could not learn them) and no more (noise).
+TEST(TrainProfiles, QuickAndCpuReadTheTeachersStyleDims) {
+  for (const char* name : {"quick", "cpu"}) {
+    const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
+    EXPECT_EQ(j.at("z_dim").get<int>(), teacher::kStyleLatentDims) << name;
+  }
 }
 
 // Every architecture option reaches the generator's config, under its own name (g_channel_base
