@@ -109,7 +109,6 @@ inline void WriteTestInputs(const fs::path& root, int subjects, int views, int r
   stages::Teacher::Run(t);
 }
 
-// Options of a very small model on the test inputs.
 // A snapshot as another tool might write it: the format, `g`'s config and weights as the EMA
 // generator, and `options` as the run's options where not null; nothing else.
 inline void WriteBareSnapshot(const fs::path& path, model::Generator& g, const char* options) {
@@ -122,6 +121,7 @@ inline void WriteBareSnapshot(const fs::path& path, model::Generator& g, const c
   model::WriteArchiveAtomic(path.string(), archive);
 }
 
+// Options of a very small model on the test inputs.
 inline model::TrainOptions TinyTrainOptions(const fs::path& root, const std::string& out) {
   model::TrainOptions o;
   o.data = (root / "data").string();

@@ -38,8 +38,8 @@ void ExpectHelpListsEveryOption(const std::string& command) {
     ++count;
     if constexpr (std::is_same_v<std::decay_t<decltype(field)>, bool>) {
       // The flag column itself, "--x,--no-x": help texts of bools that default to on name --no-x.
-      const std::string flags =
-          gh::FlagFor(info.name) + ",--no-" + gh::FlagFor(info.name).substr(2);
+      const std::string flag = gh::FlagFor(info.name);
+      const std::string flags = flag + ",--no-" + flag.substr(2);
       const size_t at = help.find(flags);
       const char after = at == std::string::npos ? 'x' : help[at + flags.size()];
       EXPECT_TRUE(after == ' ' || after == '\n') << command << " --help lacks " << flags;
