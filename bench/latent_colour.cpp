@@ -343,7 +343,7 @@ int Run(const Args& a) {
   }
   if (a.readout == "mlp") {
     m.z_mapping = gh::model::MappingNetwork(m.o.z_dim, 0, m.o.w_dim, 2, m.o.mapping_layers,
-                                            m.o.mapping_lr_mult);
+                                            m.o.mapping_lr_mult, 0.998, m.o.mapping_normalize_z);
     for (auto& p : m.z_mapping->parameters()) trained.push_back(p);
   }
   const auto adam = torch::optim::AdamOptions(lr).betas({m.o.adam_beta1, m.o.adam_beta2});

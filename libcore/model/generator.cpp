@@ -236,7 +236,8 @@ void GeneratorImpl::Build() {
   GH_CHECK_OPTION(c.torgb_init > 0.0, "torgb_init", "must be positive");
   GH_CHECK_OPTION(c.pca_components > 0, "pca", "has no components");
   mapping = register_module("mapping", MappingNetwork(c.z_dim, kCameraLabelDim, c.w_dim, 2,
-                                                      c.mapping_layers, c.mapping_lr_mult));
+                                                      c.mapping_layers, c.mapping_lr_mult,
+                                                      /*w_avg_beta=*/0.998, c.mapping_normalize_z));
   geom_hidden = register_module("geom_hidden", FullyConnected(c.w_dim, c.w_dim, true));
   // Small output weights: theta starts near 0, the PCA mean hair.
   geom_out =

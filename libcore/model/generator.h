@@ -24,6 +24,7 @@ struct GeneratorConfig {
   int w_dim = 512;                     // dimensions of each of w_hair and w_face
   int mapping_layers = 2;              // FC layers of the mapping network (EG3D / GGHead: 2)
   double mapping_lr_mult = 0.01;       // learning-rate multiplier of the mapping (StyleGAN: 0.01)
+  bool mapping_normalize_z = true;     // z to unit 2nd moment first (StyleGAN); off keeps |z|
   int geom_layers = 2;                 // FC layers of f_geom (w_hair -> theta)
   int texture_res = 256;               // texels per side of both Gaussian textures
   int channel_base = 32768;            // synthesis channels at resolution r: min(base / r, max)
@@ -52,11 +53,12 @@ struct GeneratorConfig {
   int hair_vertices = 0, hair_faces = 0, hair_texels = 0, pca_components = 0;
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(
-    GeneratorConfig, z_dim, w_dim, mapping_layers, mapping_lr_mult, geom_layers, texture_res,
-    channel_base, channel_max, use_noise, texture_bias, attention_tokens, attention_heads,
-    face_offset_clamp_mm, hair_offset_clamp_mm, scale_cap_mm, scale_init_mm, scale_init_spacing,
-    scale_init_normal_ratio, opacity_init, torgb_init, face_scale_init_mm, hair_scale_init_mm,
-    face_vertices, face_faces, face_texels, hair_vertices, hair_faces, hair_texels, pca_components)
+    GeneratorConfig, z_dim, w_dim, mapping_layers, mapping_lr_mult, mapping_normalize_z,
+    geom_layers, texture_res, channel_base, channel_max, use_noise, texture_bias, attention_tokens,
+    attention_heads, face_offset_clamp_mm, hair_offset_clamp_mm, scale_cap_mm, scale_init_mm,
+    scale_init_spacing, scale_init_normal_ratio, opacity_init, torgb_init, face_scale_init_mm,
+    hair_scale_init_mm, face_vertices, face_faces, face_texels, hair_vertices, hair_faces,
+    hair_texels, pca_components)
 
 // The linear hair model M(theta) = mean + sum_k theta_k basis_k (basis_k = sigma X_k).
 struct HairBasis {

@@ -88,12 +88,14 @@ torch::Tensor ConvLayerImpl::forward(const torch::Tensor& x) {
 
 // ---------------------------------------------------------------------------------------------
 MappingNetworkImpl::MappingNetworkImpl(int z_dim, int c_dim, int w_dim, int num_outputs,
-                                       int num_layers, double lr_mult, double w_avg_beta)
+                                       int num_layers, double lr_mult, double w_avg_beta,
+                                       bool normalize_z)
     : z_dim_(z_dim),
       c_dim_(c_dim),
       w_dim_(w_dim),
       num_outputs_(num_outputs),
-      w_avg_beta_(w_avg_beta) {
+      w_avg_beta_(w_avg_beta),
+      normalize_z_(normalize_z) {
   GH_CHECK_OPTION(num_layers >= 1, "mapping_layers", "must be at least 1");
   GH_CHECK_OPTION(z_dim + c_dim > 0, "mapping", "needs z or a camera");
   int features = z_dim;
@@ -113,7 +115,7 @@ MappingNetworkImpl::MappingNetworkImpl(int z_dim, int c_dim, int w_dim, int num_
 torch::Tensor MappingNetworkImpl::forward(const torch::Tensor& z, const torch::Tensor& c,
                                           double psi) {
   std::vector<torch::Tensor> parts;
-  if (z_dim_ > 0) parts.push_back(Normalize2ndMoment(z));
+  if (z_dim_ > 0) parts.push_back(normalize_z_ ? Normalize2ndMoment(z) : z);
   if (c_dim_ > 0) parts.push_back(Normalize2ndMoment(embed_->forward(c)));
   auto x = parts.size() == 1 ? parts[0] : torch::cat(parts, 1);
   for (auto& layer : layers_) x = layer->forward(x);

@@ -55,14 +55,15 @@ class ConvLayerImpl : public torch::nn::Module {
 };
 TORCH_MODULE(ConvLayer);
 
-// Mapping network: (z, camera label) -> w. z and the embedded camera are each normalised to unit
-// second moment and concatenated; `num_layers` lrelu FC layers with lr multiplier 0.01. The output
-// holds `num_outputs` w vectors side by side ([B, num_outputs * w_dim]). Tracks w_avg (beta 0.998)
-// in training mode for truncation. z_dim = 0 gives a camera-only mapping (the discriminator's).
+// Mapping network: (z, camera label) -> w. z (unless normalize_z is off) and the embedded camera
+// are each normalised to unit second moment and concatenated; `num_layers` lrelu FC layers with
+// lr multiplier 0.01. The output holds `num_outputs` w vectors side by side ([B, num_outputs *
+// w_dim]). Tracks w_avg (beta 0.998) in training mode for truncation. z_dim = 0 gives a
+// camera-only mapping (the discriminator's).
 class MappingNetworkImpl : public torch::nn::Module {
  public:
   MappingNetworkImpl(int z_dim, int c_dim, int w_dim, int num_outputs, int num_layers,
-                     double lr_mult = 0.01, double w_avg_beta = 0.998);
+                     double lr_mult = 0.01, double w_avg_beta = 0.998, bool normalize_z = true);
   // psi < 1 moves w toward w_avg (truncation trick); psi = 1 leaves it unchanged.
   torch::Tensor forward(const torch::Tensor& z, const torch::Tensor& c, double psi = 1.0);
   int OutDim() const { return w_dim_ * num_outputs_; }
@@ -71,6 +72,7 @@ class MappingNetworkImpl : public torch::nn::Module {
  private:
   int z_dim_, c_dim_, w_dim_, num_outputs_;
   double w_avg_beta_;
+  bool normalize_z_;
   FullyConnected embed_{nullptr};
   std::vector<FullyConnected> layers_;
 };

@@ -71,6 +71,26 @@ TEST(StyleGan, MappingTracksAverageAndTruncates) {
   EXPECT_TRUE(torch::allclose(half, 0.5 * (mapping->forward(z, c) + avg), 1e-5, 1e-6));
 }
 
+// StyleGAN's mapping sees only z's direction; with normalize_z off it also sees |z| (issue 21:
+// the teacher reads raw z, so the radius is part of what the latent decides).
+TEST(StyleGan, MappingSeesTheRadiusOfZOnlyWithoutNormalisation) {
+  torch::NoGradGuard no_grad;
+  auto z = torch::randn({4, 16});
+  auto c = torch::randn({4, 25});
+  for (const bool normalize : {true, false}) {
+    torch::manual_seed(4);
+    MappingNetwork mapping(16, 25, 8, 2, 2, 0.01, 0.998, normalize);
+    mapping->eval();
+    const double change =
+        (mapping->forward(1.5 * z, c) - mapping->forward(z, c)).abs().max().item<double>();
+    if (normalize) {
+      EXPECT_LT(change, 1e-5);
+    } else {
+      EXPECT_GT(change, 1e-2);
+    }
+  }
+}
+
 TEST(StyleGan, ModulatedConvMatchesPerSampleReference) {
   torch::manual_seed(3);
   ModulatedConv conv(4, 6, 8, 8, 3, false, true, false, false);

@@ -278,7 +278,17 @@ TEST(GeneratorConfigFromOptions, TakesTheArchitectureOptionsAndNothingElse) {
       EXPECT_EQ(value, defaults.at(key)) << key;
     }
   }
-  EXPECT_EQ(from_options, 16);
+  EXPECT_EQ(from_options, 17);
+}
+
+// Snapshots written before mapping_normalize_z existed were trained with StyleGAN's normalisation.
+TEST(GeneratorConfigFromOptions, OlderSnapshotsKeepNormalisingZ) {
+  Json stored = GeneratorConfig();
+  stored.erase("mapping_normalize_z");
+  EXPECT_TRUE(stored.get<GeneratorConfig>().mapping_normalize_z);
+  GeneratorConfig off;
+  off.mapping_normalize_z = false;
+  EXPECT_FALSE(Json(off).get<GeneratorConfig>().mapping_normalize_z);
 }
 
 }  // namespace
