@@ -55,27 +55,33 @@ struct HeldOutSet {
   std::string source;  // for the log
 };
 
+// The set the snapshot's run recorded (text empty when it recorded none), parsed once.
+HeldOutSet RecordedHeldOutSet(const model::HeadRenderer& renderer) {
+  HeldOutSet run;
+  try {
+    run.text = renderer.run_options().value("eval_seeds", std::string());
+    run.cameras = renderer.run_options().value("eval_cameras", 0);
+    if (!run.text.empty()) run.seeds = ParseSeedList(run.text, "eval_seeds");
+  } catch (const std::exception& e) {
+    throw InputError(
+        renderer.snapshot(),
+        std::string("bad eval_seeds / eval_cameras in the run's options (") + e.what() + ")");
+  }
+  return run;
+}
+
 HeldOutSet ResolveHeldOutSet(const MetricsOptions& o, const model::HeadRenderer& renderer) {
   HeldOutSet set{o.eval_seeds, {}, o.eval_cameras, "--eval-seeds / --eval-cameras"};
   if (set.text.empty() || set.cameras <= 0) {
-    std::string run_seeds;
-    int run_cameras = 0;
-    try {
-      run_seeds = renderer.run_options().value("eval_seeds", std::string());
-      run_cameras = renderer.run_options().value("eval_cameras", 0);
-      if (!run_seeds.empty()) ParseSeedList(run_seeds, "eval_seeds");
-    } catch (const std::exception& e) {
-      throw InputError(renderer.snapshot(), std::string("bad eval_seeds / eval_cameras in the "
-                                                        "run's options (") +
-                                                e.what() + ")");
-    }
-    const bool from_run = !run_seeds.empty() && run_cameras > 0;
-    if (set.text.empty()) set.text = from_run ? run_seeds : "1000000-1000015";
-    if (set.cameras <= 0) set.cameras = from_run ? run_cameras : 4;
+    const HeldOutSet run = RecordedHeldOutSet(renderer);
+    const bool from_run = !run.text.empty() && run.cameras > 0;
+    if (set.text.empty()) set.text = from_run ? run.text : "1000000-1000015";
+    if (set.cameras <= 0) set.cameras = from_run ? run.cameras : 4;
     set.source = from_run ? "the run's own where not given"
                           : "the defaults where not given: the run scored no held-out set";
+    if (from_run && set.text == run.text) set.seeds = run.seeds;
   }
-  set.seeds = ParseSeedList(set.text, "eval_seeds");
+  if (set.seeds.empty()) set.seeds = ParseSeedList(set.text, "eval_seeds");
   return set;
 }
 

@@ -368,6 +368,33 @@ TEST_F(AppTest, FidelityOfARunWithoutAHeldOutSetUsesTheDefaultSet) {
   EXPECT_EQ(line.at("num_views"), 64);
 }
 
+// A run's recorded held-out set is read once; a recorded list that does not parse is an
+// InputError naming the snapshot, and a recorded set that parses is used as it is.
+TEST_F(AppTest, FidelityReadsTheRunsRecordedHeldOutSet) {
+  test::TempDir dir;
+  model::Generator g = model::LoadGenerator(*snapshot_);
+  const fs::path bad = dir / "bad" / "network-snapshot-000000.pt";
+  const fs::path good = dir / "good" / "network-snapshot-000000.pt";
+  fs::create_directories(bad.parent_path());
+  fs::create_directories(good.parent_path());
+  test::WriteBareSnapshot(bad, g, R"({"eval_seeds": "9-3", "eval_cameras": 1})");
+  test::WriteBareSnapshot(good, g, R"({"eval_seeds": "5,9", "eval_cameras": 1})");
+  stages::RenderOptions o = Metrics(dir / "out", "fidelity", 16);
+  o.network = bad.string();
+  try {
+    stages::Render::Run(o);
+    ADD_FAILURE() << "a bad recorded eval_seeds was used";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.path(), bad.string());
+    EXPECT_NE(std::string(e.what()).find("eval_seeds"), std::string::npos) << e.what();
+  }
+  o.network = good.string();
+  stages::Render::Run(o);
+  const Json line = LastMetricLine(good.parent_path() / "metric-fidelity.jsonl");
+  EXPECT_EQ(line.at("eval_seeds"), "5,9");
+  EXPECT_EQ(line.at("num_views"), 2);
+}
+
 // Starts a new peak (VmHWM) at the current resident memory; false where Linux does not offer it.
 bool ResetPeakRss() {
   std::ofstream clear("/proc/self/clear_refs");
