@@ -248,6 +248,11 @@ TEST(TrainProfiles, QuickAndCpuReadTheTeachersStyleDims) {
     const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
     EXPECT_EQ(j.at("z_dim").get<int>(), teacher::kStyleLatentDims) << name;
   }
+  // The teacher reads the length of z as well (see TeacherStyle.ReadsTheLengthOfTheLatent*).
+  for (const char* name : {"quick"}) {
+    const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
+    EXPECT_FALSE(j.at("mapping_normalize_z").get<bool>()) << name;
+  }
 }
 
 // Every architecture option reaches the generator's config, under its own name (g_channel_base

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <array>
 #include <cmath>
+#include <cstdio>
 
 #include "base/camera.h"
 #include "base/error.h"
@@ -59,6 +61,30 @@ TEST(TeacherStyle, ReadsExactlyTheFirstStyleLatentDims) {
     }
     EXPECT_EQ(changed, k < teacher::kStyleLatentDims) << "z[" << k << "]";
   }
+}
+
+// The style reads raw z, not only its direction: z scaled to unit second moment over the read
+// dimensions (what StyleGAN's mapping sees) moves the skin or hair colour of a fifth of the seeds
+// by more than 0.02 in luma (79 of 400), so a student that normalises z loses some of it.
+TEST(TeacherStyle, ReadsTheLengthOfTheLatentNotOnlyItsDirection) {
+  auto luma = [](const std::array<double, 3>& rgb) {
+    return 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2];
+  };
+  int moved = 0;
+  const int seeds = 400;
+  for (uint32_t s = 0; s < seeds; ++s) {
+    std::vector<double> z = LatentFromSeed(s);
+    const teacher::TeacherStyle raw = teacher::StyleFromLatent(z);
+    double square_sum = 0.0;
+    for (int k = 0; k < teacher::kStyleLatentDims; ++k) square_sum += z[k] * z[k];
+    const double to_unit = std::sqrt(teacher::kStyleLatentDims / square_sum);
+    for (int k = 0; k < teacher::kStyleLatentDims; ++k) z[k] *= to_unit;
+    const teacher::TeacherStyle unit = teacher::StyleFromLatent(z);
+    moved += std::abs(luma(raw.skin_rgb) - luma(unit.skin_rgb)) > 0.02 ||
+             std::abs(luma(raw.hair_rgb) - luma(unit.hair_rgb)) > 0.02;
+  }
+  std::printf("%d of %d seeds change colour by > 0.02 in luma\n", moved, seeds);
+  EXPECT_GT(moved, seeds / 10);
 }
 
 TEST(TeacherStyle, StylesCoverTheRanges) {
