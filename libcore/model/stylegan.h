@@ -57,9 +57,9 @@ TORCH_MODULE(ConvLayer);
 
 // Mapping network: (z, camera label) -> w. z (unless normalize_z is off) and the embedded camera
 // are each normalised to unit second moment and concatenated; `num_layers` lrelu FC layers with
-// lr multiplier 0.01. The output holds `num_outputs` w vectors side by side ([B, num_outputs *
-// w_dim]). Tracks w_avg (beta 0.998) in training mode for truncation. z_dim = 0 gives a
-// camera-only mapping (the discriminator's).
+// lr multiplier `lr_mult` (StyleGAN: 0.01). The output holds `num_outputs` w vectors side by side
+// ([B, num_outputs * w_dim]). Tracks w_avg (beta 0.998) in training mode for truncation. z_dim = 0
+// gives a camera-only mapping (the discriminator's).
 class MappingNetworkImpl : public torch::nn::Module {
  public:
   MappingNetworkImpl(int z_dim, int c_dim, int w_dim, int num_outputs, int num_layers,

@@ -75,10 +75,10 @@ TEST(StyleGan, MappingTracksAverageAndTruncates) {
 // the teacher reads raw z, so the radius is part of what the latent decides).
 TEST(StyleGan, MappingSeesTheRadiusOfZOnlyWithoutNormalisation) {
   torch::NoGradGuard no_grad;
-  auto z = torch::randn({4, 16});
-  auto c = torch::randn({4, 25});
+  torch::manual_seed(4);
+  const auto z = torch::randn({4, 16});
+  const auto c = torch::randn({4, 25});
   for (const bool normalize : {true, false}) {
-    torch::manual_seed(4);
     MappingNetwork mapping(16, 25, 8, 2, 2, 0.01, 0.998, normalize);
     mapping->eval();
     const double change =
