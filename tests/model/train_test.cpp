@@ -249,7 +249,7 @@ TEST(TrainProfiles, QuickAndCpuReadTheTeachersStyleDims) {
     EXPECT_EQ(j.at("z_dim").get<int>(), teacher::kStyleLatentDims) << name;
   }
   // The teacher reads the length of z as well (see TeacherStyle.ReadsTheLengthOfTheLatent*).
-  for (const char* name : {"quick"}) {
+  for (const char* name : {"quick", "cpu"}) {
     const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
     EXPECT_FALSE(j.at("mapping_normalize_z").get<bool>()) << name;
   }
