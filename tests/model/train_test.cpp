@@ -242,15 +242,12 @@ TEST(TrainProfiles, ShippedProfilesParseAndCheck) {
 }
 
 // The quick and cpu profiles train on the procedural teacher: their student reads the latent
-// dimensions the teacher's style reads, no fewer (it could not learn them) and no more (noise).
+// dimensions the teacher's style reads, no fewer (it could not learn them) and no more (noise),
+// and their length as well (see TeacherStyle.ReadsTheLengthOfTheLatent*).
 TEST(TrainProfiles, QuickAndCpuReadTheTeachersStyleDims) {
   for (const char* name : {"quick", "cpu"}) {
     const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
     EXPECT_EQ(j.at("z_dim").get<int>(), teacher::kStyleLatentDims) << name;
-  }
-  // The teacher reads the length of z as well (see TeacherStyle.ReadsTheLengthOfTheLatent*).
-  for (const char* name : {"quick", "cpu"}) {
-    const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
     EXPECT_FALSE(j.at("mapping_normalize_z").get<bool>()) << name;
   }
 }
