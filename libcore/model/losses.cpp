@@ -24,6 +24,25 @@ torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tenso
   return -torch::log(p.clamp_min(1e-6)).mean();
 }
 
+torch::Tensor RegionMeanColourError(const torch::Tensor& rgb, const torch::Tensor& real_rgb,
+                                    const torch::Tensor& labels, int64_t min_pixels) {
+  TORCH_CHECK(rgb.dim() == 4 && rgb.sizes() == real_rgb.sizes(), "RegionMeanColourError: shapes");
+  TORCH_CHECK(labels.dim() == 3 && labels.size(0) == rgb.size(0) && labels.size(1) == rgb.size(2) &&
+                  labels.size(2) == rgb.size(3),
+              "RegionMeanColourError: labels shape");
+  torch::Tensor total = torch::zeros({}, rgb.options());
+  for (int64_t label : {1, 2}) {
+    const auto weight = (labels == label).unsqueeze(1).to(rgb.scalar_type());  // [B,1,H,W]
+    const auto pixels = weight.sum({1, 2, 3});                                 // [B]
+    const auto keep = (pixels >= static_cast<double>(min_pixels)).to(rgb.scalar_type());
+    const auto denom = pixels.clamp_min(1.0).unsqueeze(1);         // [B,1]
+    const auto mean_student = (rgb * weight).sum({2, 3}) / denom;  // [B,3]
+    const auto mean_teacher = (real_rgb * weight).sum({2, 3}) / denom;
+    total = total + ((mean_student - mean_teacher).square().sum(1) * keep).mean();
+  }
+  return 0.5 * total;
+}
+
 torch::Tensor UvTotalVariation(const torch::Tensor& uv, const torch::Tensor& mask,
                                const torch::Tensor& seg_probs) {
   torch::Tensor valid, label;

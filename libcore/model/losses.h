@@ -14,6 +14,15 @@ torch::Tensor ScaleRangePenalty(const torch::Tensor& scales_world, double scale_
 torch::Tensor OffsetNormMm(const torch::Tensor& offsets_world);
 // Cross-entropy of rendered class probabilities seg [B,3,H,W] against labels [B,H,W] (int64).
 torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tensor& labels);
+// Squared RGB distance between the mean colour of rgb [B,3,H,W] and of real_rgb within each of the
+// teacher's face and hair regions (labels [B,H,W], int64; 1 face, 2 hair), both means taken over
+// the teacher's pixels of the region; regions under min_pixels pixels are left out. Averaged over
+// the images and both regions. A seed's skin tone and hair colour are global: this term weighs a
+// rare colour drawn wrong (grey hair drawn dark) by its error, where the per-pixel L1 weighs every
+// pixel's error alike and so keeps the common colour while the student cannot yet tell the rare
+// one.
+torch::Tensor RegionMeanColourError(const torch::Tensor& rgb, const torch::Tensor& real_rgb,
+                                    const torch::Tensor& labels, int64_t min_pixels);
 // GGHead's uv total variation: mean |d uv| over horizontal and vertical pixel pairs where both
 // pixels are covered (mask > 0.05) and show the same branch (argmax of seg), so the jump between
 // the two UV layouts at the hair line is not penalised. Averaged per image, then over the batch.

@@ -8,6 +8,10 @@
 #include "model/losses.h"
 
 namespace gh::model {
+namespace {
+// Regions smaller than this are left out of the mean-colour term, as out of the fidelity metric.
+constexpr int64_t kMinRegionPixels = 16;
+}  // namespace
 
 GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& o) {
   // The options that are config fields, by name (the config's JSON keeps its defaults for every
@@ -48,6 +52,9 @@ std::map<std::string, torch::Tensor> GeneratorTerms(
   // cannot yet tell a rare colour's seeds (grey hair) from their neighbours, L1 alone keeps it at
   // the common colour.
   if (o.lambda_rgb_l2 > 0) terms["rgb_l2"] = rgb_diff.square().mean();
+  if (o.lambda_region_colour > 0) {
+    terms["region_colour"] = RegionMeanColourError(r.rgb, real_rgb, real_seg, kMinRegionPixels);
+  }
   terms["mask"] = (r.mask - real_mask).abs().mean();
   terms["seg"] = SegCrossEntropy(r.seg, real_seg);
   if (r.mesh_labels.defined()) {
@@ -61,9 +68,11 @@ std::map<std::string, torch::Tensor> GeneratorTerms(
 }
 
 std::map<std::string, double> GeneratorTermWeights(const TrainOptions& o) {
-  return {{"adv", o.lambda_adv},   {"rgb", o.lambda_rgb},     {"rgb_l2", o.lambda_rgb_l2},
-          {"mask", o.lambda_mask}, {"seg", o.lambda_seg},     {"seg_mesh", o.lambda_seg_mesh},
-          {"pos", o.lambda_pos},   {"scale", o.lambda_scale}, {"uv", o.lambda_uv}};
+  return {{"adv", o.lambda_adv},           {"rgb", o.lambda_rgb},
+          {"rgb_l2", o.lambda_rgb_l2},     {"region_colour", o.lambda_region_colour},
+          {"mask", o.lambda_mask},         {"seg", o.lambda_seg},
+          {"seg_mesh", o.lambda_seg_mesh}, {"pos", o.lambda_pos},
+          {"scale", o.lambda_scale},       {"uv", o.lambda_uv}};
 }
 
 HairBasis HairBasisFromPca(const geom::HairPca& pca) {

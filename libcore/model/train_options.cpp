@@ -73,8 +73,8 @@ void TrainOptions::Check() const {
                   "must be finite and non-negative");
   GH_CHECK_OPTION(face_drop_prob >= 0 && face_drop_prob < 1, "face_drop_prob",
                   "must lie in [0, 1)");
-  for (double l : {lambda_adv, lambda_rgb, lambda_rgb_l2, lambda_mask, lambda_seg, lambda_seg_mesh,
-                   lambda_pos, lambda_scale, lambda_uv}) {
+  for (double l : {lambda_adv, lambda_rgb, lambda_rgb_l2, lambda_region_colour, lambda_mask,
+                   lambda_seg, lambda_seg_mesh, lambda_pos, lambda_scale, lambda_uv}) {
     GH_CHECK_OPTION(l >= 0 && l <= 1e6, "lambda_*", "loss weights must lie in [0, 1e6]");
   }
   GH_CHECK_OPTION(scale_min_mm > 0 && scale_max_mm > scale_min_mm && scale_max_mm <= 1e4,

@@ -141,9 +141,10 @@ TEST_F(GeneratorTest, ColourActivationHasNoDeadZone) {
   }
 }
 
-// The squared RGB term (lambda_rgb_l2) sits beside the paper's L1 only when it is weighted, and is
-// the mean squared error of the render against the teacher image.
-TEST_F(GeneratorTest, SquaredRgbTermOnlyWhenWeighted) {
+// The squared RGB term (lambda_rgb_l2) and the region mean-colour term (lambda_region_colour) sit
+// beside the paper's L1 only when they are weighted; the first is the mean squared error of the
+// render against the teacher image.
+TEST_F(GeneratorTest, SquaredRgbAndRegionColourTermsOnlyWhenWeighted) {
   const auto out = g_->forward(torch::randn({2, 512}), FrontLabels(2), 1.0, SynthesisControl{});
   RenderedBatch r;
   r.rgb = torch::rand({2, 3, 8, 8});
@@ -154,9 +155,16 @@ TEST_F(GeneratorTest, SquaredRgbTermOnlyWhenWeighted) {
   const auto real_mask = (torch::rand({2, 1, 8, 8}) > 0.5).to(torch::kFloat);
   const auto real_seg = torch::randint(0, 3, {2, 8, 8}, torch::kLong);
   TrainOptions o;
-  EXPECT_EQ(GeneratorTerms(out, r, real_rgb, real_mask, real_seg, o).count("rgb_l2"), 0u);
+  const auto paper_terms = GeneratorTerms(out, r, real_rgb, real_mask, real_seg, o);
+  EXPECT_EQ(paper_terms.count("rgb_l2"), 0u);
+  EXPECT_EQ(paper_terms.count("region_colour"), 0u);
   o.lambda_rgb_l2 = 40.0;
+  o.lambda_region_colour = 10.0;
   auto terms = GeneratorTerms(out, r, real_rgb, real_mask, real_seg, o);
+  ASSERT_EQ(terms.count("region_colour"), 1u);
+  EXPECT_NEAR(terms.at("region_colour").item<double>(),
+              RegionMeanColourError(r.rgb, real_rgb, real_seg, 16).item<double>(), 1e-7);
+  EXPECT_GT(terms.at("region_colour").item<double>(), 0.0);
   ASSERT_EQ(terms.count("rgb_l2"), 1u);
   EXPECT_NEAR(terms.at("rgb_l2").item<double>(), (r.rgb - real_rgb).square().mean().item<double>(),
               1e-6);
