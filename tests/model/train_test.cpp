@@ -252,6 +252,17 @@ TEST(TrainProfiles, QuickAndCpuReadTheTeachersStyleDims) {
   }
 }
 
+// The mean-colour term is a deviation of the profiles that train on the procedural teacher (issue
+// 21); the paper profile keeps the paper's objective.
+TEST(TrainProfiles, OnlyTheTeacherProfilesWeighTheRegionColour) {
+  auto weight = [](const char* name) {
+    const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
+    return j.get<TrainOptions>().lambda_region_colour;
+  };
+  EXPECT_GT(weight("quick"), 0.0);
+  EXPECT_EQ(weight("paper"), 0.0);
+}
+
 // Every architecture option reaches the generator's config, under its own name (g_channel_base
 // and g_channel_max as channel_base and channel_max); the config's other fields keep defaults.
 TEST(GeneratorConfigFromOptions, TakesTheArchitectureOptionsAndNothingElse) {
