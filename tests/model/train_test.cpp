@@ -260,6 +260,7 @@ TEST(TrainProfiles, OnlyTheTeacherProfilesWeighTheRegionColour) {
     return j.get<TrainOptions>().lambda_region_colour;
   };
   EXPECT_GT(weight("quick"), 0.0);
+  EXPECT_GT(weight("cpu"), 0.0);
   EXPECT_EQ(weight("paper"), 0.0);
 }
 
