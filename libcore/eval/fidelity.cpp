@@ -12,13 +12,12 @@
 #include "eval/metrics.h"
 #include "geom/mesh_raster.h"
 #include "model/generator.h"
+#include "model/losses.h"
 
 namespace gh::eval {
 
 namespace {
 
-// Fewest pixels a face or hair region needs for its mean colour to count.
-constexpr long kMinRegionPixels = 16;
 // Seeds of the baseline's teacher subjects (far from the held-out and training seeds).
 constexpr uint32_t kBaselineSeed = 2000000u;
 // Seed of the held-out cameras' draw.
@@ -123,7 +122,7 @@ void FidelityAccumulator::Add(const model::HeadView& v, const LabelImage& mesh_l
   for (int label : {1, 2}) {
     const RegionColour ct = MeanColourOfLabel(t.rgb, t.seg, label);
     const RegionColour cs = MeanColourOfLabel(v.rgb, v.seg, label);
-    if (ct.pixels >= kMinRegionPixels && cs.pixels >= kMinRegionPixels) {
+    if (ct.pixels >= model::kMinColourRegionPixels && cs.pixels >= model::kMinColourRegionPixels) {
       colour_teacher_[label].push_back(ct.mean);
       colour_student_[label].push_back(cs.mean);
     }

@@ -21,6 +21,9 @@ torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tenso
 // rare colour drawn wrong (grey hair drawn dark) by its error, where the per-pixel L1 weighs every
 // pixel's error alike and so keeps the common colour while the student cannot yet tell the rare
 // one.
+// A region's mean colour counts from this many pixels on, in the training term below and in the
+// fidelity metric's colour figures alike.
+constexpr int64_t kMinColourRegionPixels = 16;
 torch::Tensor RegionMeanColourError(const torch::Tensor& rgb, const torch::Tensor& real_rgb,
                                     const torch::Tensor& labels, int64_t min_pixels);
 // GGHead's uv total variation: mean |d uv| over horizontal and vertical pixel pairs where both

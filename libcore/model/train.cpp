@@ -8,10 +8,6 @@
 #include "model/losses.h"
 
 namespace gh::model {
-namespace {
-// Regions smaller than this are left out of the mean-colour term, as out of the fidelity metric.
-constexpr int64_t kMinRegionPixels = 16;
-}  // namespace
 
 GeneratorConfig GeneratorConfigFromOptions(const TrainOptions& o) {
   // The options that are config fields, by name (the config's JSON keeps its defaults for every
@@ -53,7 +49,8 @@ std::map<std::string, torch::Tensor> GeneratorTerms(
   // the common colour.
   if (o.lambda_rgb_l2 > 0) terms["rgb_l2"] = rgb_diff.square().mean();
   if (o.lambda_region_colour > 0) {
-    terms["region_colour"] = RegionMeanColourError(r.rgb, real_rgb, real_seg, kMinRegionPixels);
+    terms["region_colour"] =
+        RegionMeanColourError(r.rgb, real_rgb, real_seg, kMinColourRegionPixels);
   }
   terms["mask"] = (r.mask - real_mask).abs().mean();
   terms["seg"] = SegCrossEntropy(r.seg, real_seg);
