@@ -280,14 +280,6 @@ void Probe(gh::model::Generator& g, const Entries& d, int64_t first) {
       w_face.std(0).norm().item<double>());
 }
 
-void EmaUpdate(gh::model::Generator& ema, gh::model::Generator& g, double beta) {
-  torch::NoGradGuard no_grad;
-  auto src = g->named_parameters();
-  for (auto& p : ema->named_parameters()) p.value().lerp_(src[p.key()], 1.0 - beta);
-  auto bufs = g->named_buffers();
-  for (auto& b : ema->named_buffers()) b.value().copy_(bufs[b.key()]);
-}
-
 int Run(const Args& a) {
   Model m;
   gh::model::from_json(gh::ReadConfigFile(a.profile), m.o);
@@ -331,7 +323,7 @@ int Run(const Args& a) {
     return 0;
   }
   gh::model::Generator ema(config, assets);
-  EmaUpdate(ema, m.g, 0.0);
+  gh::model::EmaUpdate(*ema, *m.g, 0.0);
   ema->eval();
   auto [trained, grouped] = TrainedParameters(m.g, a.train, a.lr_group);
   if (!a.lr_group.empty() && grouped.empty()) {
@@ -378,7 +370,8 @@ int Run(const Args& a) {
     opt.zero_grad();
     loss.backward();
     opt.step();
-    if (a.ema_kimg > 0) EmaUpdate(ema, m.g, std::pow(0.5, batch / (a.ema_kimg * 1000.0)));
+    if (a.ema_kimg > 0)
+      gh::model::EmaUpdate(*ema, *m.g, std::pow(0.5, batch / (a.ema_kimg * 1000.0)));
     if (step % a.report == 0 || step == a.steps) {
       std::printf("step %4d%s  loss %.4f  %.3f s/step\n", step,
                   Evaluate(m, m.g, d, train_n, a).c_str(), loss.item<double>(),

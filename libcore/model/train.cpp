@@ -1,5 +1,7 @@
 #include "model/train.h"
 
+#include <algorithm>
+
 #include "base/error.h"
 #include "base/fileio.h"
 #include "base/rng.h"
@@ -70,6 +72,32 @@ std::map<std::string, double> GeneratorTermWeights(const TrainOptions& o) {
           {"mask", o.lambda_mask},         {"seg", o.lambda_seg},
           {"seg_mesh", o.lambda_seg_mesh}, {"pos", o.lambda_pos},
           {"scale", o.lambda_scale},       {"uv", o.lambda_uv}};
+}
+
+void CopyWeights(torch::nn::Module& dst, const torch::nn::Module& src) {
+  torch::NoGradGuard no_grad;
+  auto src_params = src.named_parameters();
+  for (auto& p : dst.named_parameters()) p.value().copy_(src_params[p.key()]);
+  auto src_buffers = src.named_buffers();
+  for (auto& b : dst.named_buffers()) b.value().copy_(src_buffers[b.key()]);
+}
+
+void EmaUpdate(torch::nn::Module& ema, const torch::nn::Module& g, double beta) {
+  torch::NoGradGuard no_grad;
+  auto g_params = g.named_parameters();
+  for (auto& p : ema.named_parameters()) p.value().lerp_(g_params[p.key()], 1.0 - beta);
+  auto g_buffers = g.named_buffers();
+  for (auto& b : ema.named_buffers()) b.value().copy_(g_buffers[b.key()]);
+}
+
+double LearningRateFactor(const TrainOptions& o, double kimg) {
+  if (o.lr_decay_kimg <= 0) return 1.0;
+  return std::clamp((o.total_kimg - kimg) / o.lr_decay_kimg, 0.0, 1.0);
+}
+
+void SetAdamLearningRate(torch::optim::Adam& optimizer, double lr) {
+  for (auto& group : optimizer.param_groups())
+    static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
 }
 
 HairBasis HairBasisFromPca(const geom::HairPca& pca) {

@@ -29,6 +29,17 @@ std::map<std::string, torch::Tensor> GeneratorTerms(
 // The weight of each term of the generator's objective (adv and those of GeneratorTerms).
 std::map<std::string, double> GeneratorTermWeights(const TrainOptions& options);
 
+// dst's parameters and buffers set to src's (modules of one architecture).
+void CopyWeights(torch::nn::Module& dst, const torch::nn::Module& src);
+// The EMA generator's update: parameters ema <- beta ema + (1 - beta) g, buffers copied.
+void EmaUpdate(torch::nn::Module& ema, const torch::nn::Module& g, double beta);
+
+// The factor on G's and D's learning rates at `kimg` images seen: 1, then over the last
+// lr_decay_kimg falling linearly to 0 at total_kimg.
+double LearningRateFactor(const TrainOptions& options, double kimg);
+// Sets the learning rate of every parameter group of an optimiser.
+void SetAdamLearningRate(torch::optim::Adam& optimizer, double lr);
+
 // The linear hair model of a PCA as mean + basis (read off the model at theta = 0 and unit
 // vectors).
 HairBasis HairBasisFromPca(const geom::HairPca& pca);

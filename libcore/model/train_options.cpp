@@ -54,6 +54,8 @@ void TrainOptions::Check() const {
   GH_CHECK_OPTION(batch >= 1, "batch", "must be at least 1");
   // Finite and in a sane range: inf or 1e30 would run no step, or train on NaN losses.
   GH_CHECK_OPTION(total_kimg > 0 && total_kimg <= 1e6, "total_kimg", "must lie in (0, 1e6]");
+  GH_CHECK_OPTION(std::isfinite(lr_decay_kimg) && lr_decay_kimg >= 0 && lr_decay_kimg <= total_kimg,
+                  "lr_decay_kimg", "must lie in [0, total_kimg]");
   GH_CHECK_OPTION(g_lr > 0 && g_lr <= 1 && d_lr > 0 && d_lr <= 1, "g_lr",
                   "and d_lr must lie in (0, 1]");
   GH_CHECK_OPTION(std::isfinite(ema_kimg) && ema_kimg <= 1e6, "ema_kimg", "must be finite");

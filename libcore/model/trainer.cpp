@@ -31,25 +31,14 @@ void SetRequiresGrad(torch::nn::Module& m, bool on) {
   for (auto& p : m.parameters()) p.set_requires_grad(on);
 }
 
-void CopyWeights(torch::nn::Module& dst, const torch::nn::Module& src) {
-  torch::NoGradGuard no_grad;
-  auto src_params = src.named_parameters();
-  for (auto& p : dst.named_parameters()) p.value().copy_(src_params[p.key()]);
-  auto src_buffers = src.named_buffers();
-  for (auto& b : dst.named_buffers()) b.value().copy_(src_buffers[b.key()]);
-}
-
-void EmaUpdate(torch::nn::Module& ema, const torch::nn::Module& g, double beta) {
-  torch::NoGradGuard no_grad;
-  auto g_params = g.named_parameters();
-  for (auto& p : ema.named_parameters()) p.value().lerp_(g_params[p.key()], 1.0 - beta);
-  auto g_buffers = g.named_buffers();
-  for (auto& b : ema.named_buffers()) b.value().copy_(g_buffers[b.key()]);
-}
-
 // Images in [-1, 1] for the discriminator: RGB and mask (PanoHead's dual discrimination).
 torch::Tensor DInput(const torch::Tensor& rgb, const torch::Tensor& mask) {
   return torch::cat({rgb * 2.0 - 1.0, mask * 2.0 - 1.0}, 1);
+}
+
+// Lazy R1: the regulariser runs every r1_interval steps, so D's Adam is rescaled (StyleGAN2).
+double LazyR1Scale(const TrainOptions& o) {
+  return static_cast<double>(o.r1_interval) / (o.r1_interval + 1);
 }
 
 const TrainOptions& Checked(const TrainOptions& o, const DistributedEnv& env) {
@@ -68,7 +57,7 @@ struct Trainer::Step {
   torch::Tensor wfc, k;                                    // the rendering cameras
   torch::Tensor c_cond;  // the mapping's camera (another sample's with probability swap_p)
   SynthesisControl control;
-  double swap_p = 0.0, blur_sigma = 0.0;
+  double swap_p = 0.0, blur_sigma = 0.0, lr_factor = 1.0;
 };
 
 TrainSummary Train(const TrainOptions& options, const DistributedEnv& env,
@@ -195,8 +184,7 @@ void Trainer::BuildNetworks(const GeneratorAssets& assets) {
   g_opt_ = std::make_unique<torch::optim::Adam>(
       g_->parameters(),
       torch::optim::AdamOptions(o_.g_lr).betas({o_.adam_beta1, o_.adam_beta2}).eps(1e-8));
-  // Lazy R1: the regulariser runs every r1_interval steps, so D's Adam is rescaled (StyleGAN2).
-  const double c = static_cast<double>(o_.r1_interval) / (o_.r1_interval + 1);
+  const double c = LazyR1Scale(o_);
   d_opt_ = std::make_unique<torch::optim::Adam>(
       d_->parameters(), torch::optim::AdamOptions(o_.d_lr * c)
                             .betas({std::pow(o_.adam_beta1, c), std::pow(o_.adam_beta2, c)})
@@ -288,6 +276,7 @@ Trainer::Step Trainer::NextStep() {
       (torch::rand({bs}).narrow(0, slice_begin_, local_batch_) < o_.face_drop_prob).to(device_);
   s.control.noise_offset = slice_begin_;
   s.control.noise_batch = bs;
+  s.lr_factor = LearningRateFactor(o_, kimg);
   s.blur_sigma = o_.blur_fade_kimg > 0
                      ? o_.blur_init_sigma * std::max(0.0, 1.0 - kimg / o_.blur_fade_kimg)
                      : 0.0;
@@ -321,6 +310,7 @@ torch::Tensor Trainer::GeneratorStep(const Step& s) {
   g_opt_->zero_grad();
   g_loss.backward();
   dp_->AverageGradients(g_->parameters());
+  SetAdamLearningRate(*g_opt_, o_.g_lr * s.lr_factor);
   g_opt_->step();
   SetRequiresGrad(*d_, true);
   return fake_d_in;
@@ -354,6 +344,7 @@ void Trainer::DiscriminatorStep(const Step& s, const torch::Tensor& fake_d_in) {
   if (!std::isfinite(d_loss.item<double>())) Diverged("the D loss");
   d_loss.backward();
   dp_->AverageGradients(d_->parameters());
+  SetAdamLearningRate(*d_opt_, o_.d_lr * LazyR1Scale(o_) * s.lr_factor);
   d_opt_->step();
 }
 
@@ -430,6 +421,7 @@ Json Trainer::StatsLine(const Step& s, double secs) {
   line["data_cached_entries"] = loader_->CachedEntries();
   line["blur_sigma"] = s.blur_sigma;
   line["gpc_swap_prob"] = s.swap_p;
+  line["lr_factor"] = s.lr_factor;
   line["timestamp"] = io::NowUtcIso8601();
   return line;
 }

@@ -96,6 +96,46 @@ TEST_F(TrainTest, ResumeGivesTheSameStepsAsAnUnbrokenRun) {
   EXPECT_THROW(Train(again), InputError);
 }
 
+// The learning rates' decay: a pure function of the images seen, so the steps before it are those
+// of a run without it; over the last lr_decay_kimg the steps shrink (Adam's step is proportional
+// to its learning rate, here falling linearly from 1 to 0, so about half the distance).
+TEST_F(TrainTest, LearningRateDecayShrinksOnlyTheLastSteps) {
+  TrainOptions o = test::TinyTrainOptions(dir_->path() / "two", (dir_->path() / "lr_mid").string());
+  o.adversarial = false;
+  o.ema_kimg = 0.0;  // the snapshot's G_ema is G
+  o.face_drop_prob = 0.0;
+  o.total_kimg = 0.02;  // 10 steps of 2
+  o.kimg_per_tick = 0.004;
+  o.snapshot_ticks = 100;
+  Train(o);
+  TrainOptions constant = o;
+  constant.out = (dir_->path() / "lr_constant").string();
+  constant.total_kimg = 0.04;
+  Train(constant);
+  TrainOptions decayed = constant;
+  decayed.out = (dir_->path() / "lr_decayed").string();
+  decayed.lr_decay_kimg = 0.02;  // the last 10 steps
+  Train(decayed);
+  const auto stats = test::ReadStats(fs::path(decayed.out) / "stats.jsonl");
+  ASSERT_EQ(stats.size(), 10u);
+  EXPECT_DOUBLE_EQ(stats[4]["lr_factor"].get<double>(), 1.0);       // the tick of steps 8-9
+  EXPECT_NEAR(stats.back()["lr_factor"].get<double>(), 0.1, 1e-9);  // step 19: 2 of the 20 images
+  // A run of half the length without decay is where both runs stood at the decay's start.
+  Generator mid = LoadGenerator(FindLatestSnapshot(o.out));
+  Generator a = LoadGenerator(FindLatestSnapshot(constant.out));
+  Generator b = LoadGenerator(FindLatestSnapshot(decayed.out));
+  auto pm = mid->named_parameters(), pa = a->named_parameters();
+  double moved_constant = 0, moved_decayed = 0;
+  for (auto& p : b->named_parameters()) {
+    moved_constant += (pa[p.key()] - pm[p.key()]).abs().sum().item<double>();
+    moved_decayed += (p.value() - pm[p.key()]).abs().sum().item<double>();
+  }
+  ASSERT_GT(moved_constant, 0.0);
+  const double ratio = moved_decayed / moved_constant;
+  EXPECT_GT(ratio, 0.3) << "the decayed run stopped learning";
+  EXPECT_LT(ratio, 0.75) << "the decay did not reach the optimisers";
+}
+
 // SIGTERM (what Slurm sends before it preempts or requeues a job) in the middle of a run: the
 // run stops after the step it is in, saves a snapshot of that step and throws StoppedError; the
 // resumed run ends with the parameters of an unbroken one (one thread: bit for bit).
@@ -212,6 +252,8 @@ TEST(TrainOptionsCheck, NamesTheBadField) {
   expect_field("device", [](TrainOptions& b) { b.device = "tpu"; });
   expect_field("attention_tokens", [](TrainOptions& b) { b.attention_tokens = 7; });
   expect_field("data", [](TrainOptions& b) { b.data = ""; });
+  expect_field("lr_decay_kimg", [](TrainOptions& b) { b.lr_decay_kimg = -1.0; });
+  expect_field("lr_decay_kimg", [](TrainOptions& b) { b.lr_decay_kimg = b.total_kimg * 2; });
   TrainOptions b = o;
   b.device = "cuda";
   b.data = "d";
