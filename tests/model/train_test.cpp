@@ -306,6 +306,19 @@ TEST(TrainProfiles, OnlyTheTeacherProfilesWeighTheRegionColour) {
   EXPECT_EQ(weight("paper"), 0.0);
 }
 
+// The learning-rate decay is a deviation of the teacher profiles (issue 21): the paper profile
+// keeps StyleGAN's constant learning rates, and a decay ends with the run.
+TEST(TrainProfiles, OnlyTheTeacherProfilesDecayTheLearningRates) {
+  auto options = [](const char* name) {
+    const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
+    return j.get<TrainOptions>();
+  };
+  const TrainOptions quick = options("quick");
+  EXPECT_GT(quick.lr_decay_kimg, 0.0);
+  EXPECT_LE(quick.lr_decay_kimg, quick.total_kimg);
+  EXPECT_EQ(options("paper").lr_decay_kimg, 0.0);
+}
+
 // Every architecture option reaches the generator's config, under its own name (g_channel_base
 // and g_channel_max as channel_base and channel_max); the config's other fields keep defaults.
 TEST(GeneratorConfigFromOptions, TakesTheArchitectureOptionsAndNothingElse) {
