@@ -313,9 +313,11 @@ TEST(TrainProfiles, OnlyTheTeacherProfilesDecayTheLearningRates) {
     const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
     return j.get<TrainOptions>();
   };
-  const TrainOptions quick = options("quick");
-  EXPECT_GT(quick.lr_decay_kimg, 0.0);
-  EXPECT_LE(quick.lr_decay_kimg, quick.total_kimg);
+  for (const char* name : {"quick", "cpu"}) {
+    const TrainOptions o = options(name);
+    EXPECT_GT(o.lr_decay_kimg, 0.0) << name;
+    EXPECT_LE(o.lr_decay_kimg, o.total_kimg) << name;
+  }
   EXPECT_EQ(options("paper").lr_decay_kimg, 0.0);
 }
 
