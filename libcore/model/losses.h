@@ -14,6 +14,9 @@ torch::Tensor ScaleRangePenalty(const torch::Tensor& scales_world, double scale_
 torch::Tensor OffsetNormMm(const torch::Tensor& offsets_world);
 // Cross-entropy of rendered class probabilities seg [B,3,H,W] against labels [B,H,W] (int64).
 torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tensor& labels);
+// A region's mean colour counts from this many pixels on, in the training term below and in the
+// fidelity metric's colour figures alike.
+constexpr int64_t kMinColourRegionPixels = 16;
 // Squared RGB distance between the mean colour of rgb [B,3,H,W] and of real_rgb within each of the
 // teacher's face and hair regions (labels [B,H,W], int64; 1 face, 2 hair), both means taken over
 // the teacher's pixels of the region; regions under min_pixels pixels are left out. Averaged over
@@ -21,9 +24,6 @@ torch::Tensor SegCrossEntropy(const torch::Tensor& seg_probs, const torch::Tenso
 // rare colour drawn wrong (grey hair drawn dark) by its error, where the per-pixel L1 weighs every
 // pixel's error alike and so keeps the common colour while the student cannot yet tell the rare
 // one.
-// A region's mean colour counts from this many pixels on, in the training term below and in the
-// fidelity metric's colour figures alike.
-constexpr int64_t kMinColourRegionPixels = 16;
 torch::Tensor RegionMeanColourError(const torch::Tensor& rgb, const torch::Tensor& real_rgb,
                                     const torch::Tensor& labels, int64_t min_pixels);
 // GGHead's uv total variation: mean |d uv| over horizontal and vertical pixel pairs where both

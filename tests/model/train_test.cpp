@@ -268,11 +268,14 @@ TEST(TrainOptionsCheck, NamesTheBadField) {
   EXPECT_THROW(Train(b), OptionError);
 }
 
+// A profile as shipped in configs/train/.
+Json ShippedProfile(const char* name) {
+  return ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
+}
+
 TEST(TrainProfiles, ShippedProfilesParseAndCheck) {
   for (const char* name : {"quick", "cpu", "paper"}) {
-    const std::string path = std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json";
-    Json j = ReadJson(path);
-    TrainOptions o = j.get<TrainOptions>();
+    TrainOptions o = ShippedProfile(name).get<TrainOptions>();
     o.data = "d";
     o.templates = "t";
     o.pca = "p";
@@ -288,7 +291,7 @@ TEST(TrainProfiles, ShippedProfilesParseAndCheck) {
 // and their length as well (see TeacherStyle.ReadsTheLengthOfTheLatent*).
 TEST(TrainProfiles, QuickAndCpuReadTheTeachersStyleDims) {
   for (const char* name : {"quick", "cpu"}) {
-    const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
+    const Json j = ShippedProfile(name);
     EXPECT_EQ(j.at("z_dim").get<int>(), teacher::kStyleLatentDims) << name;
     EXPECT_FALSE(j.at("mapping_normalize_z").get<bool>()) << name;
   }
@@ -298,8 +301,7 @@ TEST(TrainProfiles, QuickAndCpuReadTheTeachersStyleDims) {
 // 21); the paper profile keeps the paper's objective.
 TEST(TrainProfiles, OnlyTheTeacherProfilesWeighTheRegionColour) {
   auto weight = [](const char* name) {
-    const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
-    return j.get<TrainOptions>().lambda_region_colour;
+    return ShippedProfile(name).get<TrainOptions>().lambda_region_colour;
   };
   EXPECT_GT(weight("quick"), 0.0);
   EXPECT_GT(weight("cpu"), 0.0);
@@ -309,16 +311,12 @@ TEST(TrainProfiles, OnlyTheTeacherProfilesWeighTheRegionColour) {
 // The learning-rate decay is a deviation of the teacher profiles (issue 21): the paper profile
 // keeps StyleGAN's constant learning rates, and a decay ends with the run.
 TEST(TrainProfiles, OnlyTheTeacherProfilesDecayTheLearningRates) {
-  auto options = [](const char* name) {
-    const Json j = ReadJson(std::string(GH_SOURCE_DIR) + "/configs/train/" + name + ".json");
-    return j.get<TrainOptions>();
-  };
   for (const char* name : {"quick", "cpu"}) {
-    const TrainOptions o = options(name);
+    const TrainOptions o = ShippedProfile(name).get<TrainOptions>();
     EXPECT_GT(o.lr_decay_kimg, 0.0) << name;
     EXPECT_LE(o.lr_decay_kimg, o.total_kimg) << name;
   }
-  EXPECT_EQ(options("paper").lr_decay_kimg, 0.0);
+  EXPECT_EQ(ShippedProfile("paper").get<TrainOptions>().lr_decay_kimg, 0.0);
 }
 
 // Every architecture option reaches the generator's config, under its own name (g_channel_base
