@@ -113,26 +113,39 @@ void AddGridRow(const model::HeadView& v, const teacher::TeacherRender& t,
 
 }  // namespace
 
-void FidelityAccumulator::Add(const model::HeadView& v, const LabelImage& mesh_labels,
+Json FidelityAccumulator::Add(const model::HeadView& v, const LabelImage& mesh_labels,
                               const teacher::TeacherRender& t) {
-  psnr_ += Psnr(v.rgb, t.rgb);
+  Json view = Json::object();
+  const double psnr = Psnr(v.rgb, t.rgb);
+  psnr_ += psnr;
+  view["psnr"] = psnr;
   const RegionError region = SquaredErrorByLabel(v.rgb, t.rgb, t.seg, 3);
   for (int k = 0; k < 3; ++k)
     region_se_[k] += region.squared_error[k], region_px_[k] += region.pixels[k];
   for (int label : {1, 2}) {
     const RegionColour ct = MeanColourOfLabel(t.rgb, t.seg, label);
     const RegionColour cs = MeanColourOfLabel(v.rgb, v.seg, label);
+    Json colour = nullptr;
     if (ct.pixels >= model::kMinColourRegionPixels && cs.pixels >= model::kMinColourRegionPixels) {
       colour_teacher_[label].push_back(ct.mean);
       colour_student_[label].push_back(cs.mean);
+      colour = {{"teacher_rgb", ct.mean},
+                {"student_rgb", cs.mean},
+                {"colour_error", Distance(cs.mean, ct.mean)}};
     }
+    view[label == 1 ? "face" : "hair"] = colour;
     if (label == 2) {
       hair_area_teacher_.push_back(static_cast<double>(ct.pixels) / t.seg.data.size());
       hair_area_student_.push_back(static_cast<double>(cs.pixels) / v.seg.data.size());
+      view["hair_area_teacher"] = hair_area_teacher_.back();
+      view["hair_area_student"] = hair_area_student_.back();
     }
   }
-  ssim_ += Ssim(v.rgb, t.rgb);
-  iou_ += MaskIou(CoverMask(v.seg), t.mask);
+  const double ssim = Ssim(v.rgb, t.rgb), iou = MaskIou(CoverMask(v.seg), t.mask);
+  ssim_ += ssim;
+  iou_ += iou;
+  view["ssim"] = ssim;
+  view["mask_iou"] = iou;
   const SilhouetteError sil = CompareSilhouettes(v.seg, t.mask);
   spill_ += sil.spill, spill_hair_ += sil.spill_hair, miss_ += sil.miss;
   shift_x_ += sil.shift_x_px, shift_y_ += sil.shift_y_px;
@@ -141,8 +154,11 @@ void FidelityAccumulator::Add(const model::HeadView& v, const LabelImage& mesh_l
     mesh_spill_ += mesh.spill, mesh_spill_hair_ += mesh.spill_hair;
     ++mesh_views_;
   }
-  miou_ += FaceHairMiou(v.seg, t.seg);
+  const double miou = FaceHairMiou(v.seg, t.seg);
+  miou_ += miou;
+  view["seg_miou_face_hair"] = miou;
   ++views_;
+  return view;
 }
 
 void FidelityAccumulator::AddBaseline(const teacher::TeacherRender& b,
@@ -234,10 +250,12 @@ FidelityEvaluation::FidelityEvaluation(const FidelitySet& set) : set_(set) {
   const int res = set_.resolution;
   for (uint32_t seed : set_.seeds) {
     std::vector<Camera> cams;
+    std::vector<Pose> drawn;
     for (int k = 0; k < set_.cameras; ++k) {
-      const Pose p = SamplePose(poses, rng);
-      cams.push_back(OrbitCamera(p.yaw_deg, p.pitch_deg));
+      drawn.push_back(SamplePose(poses, rng));
+      cams.push_back(OrbitCamera(drawn.back().yaw_deg, drawn.back().pitch_deg));
     }
+    poses_.push_back(drawn);
     const teacher::ProceduralTeacher teacher(LatentFromSeed(seed));
     std::vector<teacher::TeacherRender> renders;
     for (const Camera& cam : cams) renders.push_back(teacher.Render(cam, res, res));
@@ -263,7 +281,8 @@ FidelityEvaluation::FidelityEvaluation(const FidelitySet& set) : set_(set) {
   }
 }
 
-Json FidelityEvaluation::Evaluate(model::HeadRenderer& renderer, std::vector<Image>* grid) const {
+Json FidelityEvaluation::Evaluate(model::HeadRenderer& renderer, std::vector<Image>* grid,
+                                  std::vector<Json>* per_view) const {
   torch::NoGradGuard no_grad;
   const int res = set_.resolution;
   const int64_t subjects = static_cast<int64_t>(set_.seeds.size());
@@ -283,7 +302,14 @@ Json FidelityEvaluation::Evaluate(model::HeadRenderer& renderer, std::vector<Ima
       swapped = renderer.RenderViews(swap_out, 0, cams, res, false);
     }
     for (size_t c = 0; c < cams.size(); ++c) {
-      acc.Add(views[c], mesh[c], teacher_[i][c]);
+      Json view = acc.Add(views[c], mesh[c], teacher_[i][c]);
+      if (per_view) {
+        view["seed"] = set_.seeds[i];
+        view["camera"] = c;
+        view["yaw_deg"] = poses_[i][c].yaw_deg;
+        view["pitch_deg"] = poses_[i][c].pitch_deg;
+        per_view->push_back(std::move(view));
+      }
       if (!baseline_.empty()) acc.AddBaseline(baseline_[i][c], teacher_[i][c]);
       if (!swapped.empty()) acc.AddSwap(views[c], swapped[c]);
     }

@@ -20,8 +20,11 @@ class FidelityAccumulator {
  public:
   // One view: the student's render, the label render of the meshes under its Gaussians (face
   // template 1, hair mesh 2; empty for none) and the teacher's render of the same z and camera.
-  void Add(const model::HeadView& student, const LabelImage& mesh_labels,
-           const teacher::TeacherRender& teacher);
+  // Returns the view's own figures: psnr, ssim, mask_iou, seg_miou_face_hair, and per region
+  // ("face", "hair") the teacher's and the student's mean RGB and their distance (null where
+  // either has too few pixels of it), and the hair's share of the image in each.
+  nlohmann::json Add(const model::HeadView& student, const LabelImage& mesh_labels,
+                     const teacher::TeacherRender& teacher);
   // What a baseline drew at that view (e.g. the mean teacher image of other subjects there).
   void AddBaseline(const teacher::TeacherRender& baseline, const teacher::TeacherRender& teacher);
   // The student's view again with another subject's w_hair (w_face kept): the mean |RGB change|
@@ -64,13 +67,16 @@ class FidelityEvaluation {
   explicit FidelityEvaluation(const FidelitySet& set);
   // FidelityAccumulator's results over every view, with the swap changes when there are two
   // subjects or more; `grid` (if given) gets teacher | student | 2 |error| of the first view of
-  // each of the first 8 subjects.
-  nlohmann::json Evaluate(model::HeadRenderer& renderer, std::vector<Image>* grid = nullptr) const;
+  // each of the first 8 subjects; `views` (if given) each view's figures (Add's), with its seed,
+  // camera index and pose, in subject and camera order.
+  nlohmann::json Evaluate(model::HeadRenderer& renderer, std::vector<Image>* grid = nullptr,
+                          std::vector<nlohmann::json>* views = nullptr) const;
   int Views() const { return static_cast<int>(set_.seeds.size()) * set_.cameras; }
 
  private:
   FidelitySet set_;
   std::vector<std::vector<Camera>> cameras_;                   // per subject
+  std::vector<std::vector<Pose>> poses_;                       // theirs, for the per-view record
   std::vector<std::vector<teacher::TeacherRender>> teacher_;   // per subject and camera
   std::vector<std::vector<teacher::TeacherRender>> baseline_;  // likewise (empty without baseline)
 };

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -14,6 +15,7 @@
 #include "eval/features.h"
 #include "eval/fidelity.h"
 #include "eval/metrics.h"
+#include "io/formats.h"
 #include "io/runrecord.h"
 #include "model/train.h"
 
@@ -43,6 +45,35 @@ void AppendMetric(const fs::path& run_dir, const std::string& name, const Json& 
   out.close();
   if (!out) throw Error("cannot append to " + path.string() + " (disk full?)");
   LogInfo("%s", line.dump().c_str());
+}
+
+// Each held-out view's figures, for finding the subjects a model fails on; the log names the
+// views of the largest hair colour error.
+void WriteFidelityViews(const fs::path& path, const Json& summary, std::vector<Json> views) {
+  Json file = io::MakeManifest(io::kFidelityViewsFormat);
+  for (const char* key : {"snapshot", "eval_seeds", "eval_cameras", "resolution"})
+    file[key] = summary.at(key);
+  file["views"] = views;
+  WriteJsonAtomic(path, file);
+  LogInfo("per-view figures: %s", path.string().c_str());
+  auto hair_error = [](const Json& v) {
+    return v.at("hair").is_null() ? -1.0 : v.at("hair").at("colour_error").get<double>();
+  };
+  std::sort(views.begin(), views.end(),
+            [&](const Json& a, const Json& b) { return hair_error(a) > hair_error(b); });
+  for (size_t i = 0; i < std::min<size_t>(3, views.size()) && hair_error(views[i]) >= 0; ++i) {
+    const Json& hair = views[i].at("hair");
+    const auto rgb = [&](const char* who) {
+      const std::vector<double> c = hair.at(who).get<std::vector<double>>();
+      char text[48];
+      std::snprintf(text, sizeof(text), "(%.2f, %.2f, %.2f)", c[0], c[1], c[2]);
+      return std::string(text);
+    };
+    LogInfo("  hair colour error %.3f: seed %u camera %d, teacher RGB %s, student %s",
+            hair_error(views[i]), views[i].at("seed").get<uint32_t>(),
+            views[i].at("camera").get<int>(), rgb("teacher_rgb").c_str(),
+            rgb("student_rgb").c_str());
+  }
 }
 
 // The held-out seeds and cameras of `fidelity` and `id`: the options' own where set, else those
@@ -131,10 +162,11 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
     set.cameras = held.cameras;
     set.resolution = o.metric_res;
     std::vector<Image> grid;  // per held-out seed (first 8): teacher, student, |error| x 2
+    std::vector<Json> views;
     const FidelityEvaluation evaluation(set);
     Json line = base;
     line["metric"] = "fidelity";
-    line["results"] = evaluation.Evaluate(renderer, &grid);
+    line["results"] = evaluation.Evaluate(renderer, &grid, &views);
     const fs::path grid_path = fs::path(o.out) / "fidelity_grid.png";
     WriteImage(grid_path.string(), MakeGrid(grid, 6, 2, 1.0f));
     LogInfo("fidelity grid (teacher | student | 2 |error|, first camera of each seed): %s",
@@ -144,6 +176,7 @@ void RunMetrics(const MetricsOptions& o, model::HeadRenderer& renderer) {
     line["eval_cameras"] = held.cameras;
     line["resolution"] = o.metric_res;
     line["total_time"] = timer.Seconds();
+    WriteFidelityViews(fs::path(o.out) / "fidelity_views.json", line, std::move(views));
     AppendMetric(run_dir, "fidelity", line);
   }
   if (wants("id")) {

@@ -34,10 +34,12 @@ inline constexpr FileFormat kViewerHeadsFormat{"3dgh.viewer_heads", 1, 1,
                                                "viewer/heads.json (the page's heads)"};
 inline constexpr FileFormat kRunRecordFormat{"3dgh.run", 1, 1,
                                              "<tool>.run.json (options, version, command line)"};
+inline constexpr FileFormat kFidelityViewsFormat{
+    "3dgh.fidelity_views", 1, 1, "render's fidelity_views.json (each held-out view's figures)"};
 
 inline constexpr FileFormat kAllFormats[] = {
-    kTemplatesFormat, kCaptureFormat,  kCaptureSetFormat,  kDatasetFormat,  kHairFitReportFormat,
-    kHairPcaFormat,   kSnapshotFormat, kViewerHeadsFormat, kRunRecordFormat};
+    kTemplatesFormat, kCaptureFormat,  kCaptureSetFormat,  kDatasetFormat,   kHairFitReportFormat,
+    kHairPcaFormat,   kSnapshotFormat, kViewerHeadsFormat, kRunRecordFormat, kFidelityViewsFormat};
 
 // {"format": name, "version": version}: the top of a manifest.
 Json MakeManifest(const FileFormat& format);

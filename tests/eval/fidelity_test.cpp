@@ -55,6 +55,37 @@ TEST(FidelityAccumulator, AStudentDrawingTheTeacherScoresPerfectly) {
   EXPECT_FALSE(r.contains("swap_hair_change"));
 }
 
+TEST(FidelityAccumulator, EachViewsOwnFiguresAreReturned) {
+  const teacher::TeacherRender t = MakeTeacher();
+  model::HeadView v = AsStudent(t);
+  // The student draws the hair 0.1 darker in each channel and no face at all.
+  for (int y = 4; y < 12; ++y) {
+    for (int x = 0; x < kSize; ++x) {
+      if (x < kSize / 2) v.seg.at(y, x) = 0;
+      for (int c = 0; c < 3; ++c)
+        v.rgb.at(y, x, c) = x < kSize / 2 ? 1.0f : t.rgb.at(y, x, c) - 0.1f;
+    }
+  }
+  eval::FidelityAccumulator acc;
+  const nlohmann::json view = acc.Add(v, LabelImage(), t);
+  EXPECT_TRUE(view.at("face").is_null());  // the student has no face pixels to average
+  const nlohmann::json& hair = view.at("hair");
+  EXPECT_NEAR(hair.at("colour_error").get<double>(), std::sqrt(3.0) * 0.1, 1e-6);
+  EXPECT_NEAR(hair.at("teacher_rgb")[1].get<double>(), 0.25, 1e-6);
+  EXPECT_NEAR(hair.at("student_rgb")[1].get<double>(), 0.15, 1e-6);
+  EXPECT_DOUBLE_EQ(view.at("hair_area_teacher").get<double>(), 64.0 / 256.0);
+  EXPECT_DOUBLE_EQ(view.at("hair_area_student").get<double>(), 64.0 / 256.0);
+  EXPECT_DOUBLE_EQ(view.at("mask_iou").get<double>(), 0.5);
+  // One view: the accumulator's figures are this view's.
+  const nlohmann::json r = acc.Results();
+  EXPECT_DOUBLE_EQ(r.at("psnr").get<double>(), view.at("psnr").get<double>());
+  EXPECT_DOUBLE_EQ(r.at("ssim").get<double>(), view.at("ssim").get<double>());
+  EXPECT_DOUBLE_EQ(r.at("seg_miou_face_hair").get<double>(),
+                   view.at("seg_miou_face_hair").get<double>());
+  EXPECT_DOUBLE_EQ(r.at("hair_colour_error").get<double>(), hair.at("colour_error").get<double>());
+  EXPECT_FALSE(r.contains("face_colour_error"));
+}
+
 TEST(FidelityAccumulator, ErrorsLandInTheirRegionsAndTheBaselineIsScoredAlike) {
   const teacher::TeacherRender t = MakeTeacher();
   model::HeadView v = AsStudent(t);

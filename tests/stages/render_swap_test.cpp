@@ -10,6 +10,8 @@
 #include "base/image.h"
 #include "base/log.h"
 #include "cuda_skip.h"
+#include "io/formats.h"
+#include "io/formats.h"
 #include "model/fixture.h"
 #include "model/head_renderer.h"
 #include "model/train.h"
@@ -305,6 +307,22 @@ TEST_F(AppTest, MetricsAreAppendedToTheRunFolder) {
   EXPECT_GE(fidelity.at("mesh_spill_share").get<double>(), 0.0);
   EXPECT_LE(fidelity.at("mesh_spill_hair_share").get<double>(),
             fidelity.at("mesh_spill_share").get<double>() + 1e-12);
+  // Each view's figures, in subject and camera order; their means are the summary's.
+  const Json views =
+      io::ReadManifest(fs::path(o.out) / "fidelity_views.json", io::kFidelityViewsFormat);
+  ASSERT_EQ(views.at("views").size(), 4u);
+  EXPECT_EQ(views.at("eval_seeds"), "100-101");
+  double psnr = 0, ssim = 0;
+  for (size_t i = 0; i < 4; ++i) {
+    const Json& v = views.at("views")[i];
+    EXPECT_EQ(v.at("seed").get<uint32_t>(), 100u + i / 2);
+    EXPECT_EQ(v.at("camera").get<int>(), static_cast<int>(i % 2));
+    EXPECT_LE(std::abs(v.at("yaw_deg").get<double>()), 180.0);
+    psnr += v.at("psnr").get<double>() / 4;
+    ssim += v.at("ssim").get<double>() / 4;
+  }
+  EXPECT_NEAR(psnr, fidelity.at("psnr").get<double>(), 1e-9);
+  EXPECT_NEAR(ssim, fidelity.at("ssim").get<double>(), 1e-9);
   // Teacher | student | error for each of the 2 held-out seeds: a 6 x 2 grid of 32 px cells.
   const Image grid = ReadImage((fs::path(o.out) / "fidelity_grid.png").string());
   EXPECT_EQ(grid.width, 6 * 32 + 7 * 2);
