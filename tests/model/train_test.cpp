@@ -319,6 +319,15 @@ TEST(TrainProfiles, OnlyTheTeacherProfilesDecayTheLearningRates) {
   EXPECT_EQ(ShippedProfile("paper").get<TrainOptions>().lr_decay_kimg, 0.0);
 }
 
+// The teacher profiles weigh the adversarial term at a tenth of the paper's (issue 21: at 1 the
+// camera-conditioned discriminator pulls the colours away from the seed's); the paper keeps 1.
+TEST(TrainProfiles, OnlyTheTeacherProfilesWeakenTheAdversarialTerm) {
+  for (const char* name : {"quick", "cpu"}) {
+    EXPECT_DOUBLE_EQ(ShippedProfile(name).get<TrainOptions>().lambda_adv, 0.1) << name;
+  }
+  EXPECT_DOUBLE_EQ(ShippedProfile("paper").get<TrainOptions>().lambda_adv, 1.0);
+}
+
 // Every architecture option reaches the generator's config, under its own name (g_channel_base
 // and g_channel_max as channel_base and channel_max); the config's other fields keep defaults.
 TEST(GeneratorConfigFromOptions, TakesTheArchitectureOptionsAndNothingElse) {
