@@ -67,10 +67,10 @@ class FidelityEvaluation {
   explicit FidelityEvaluation(const FidelitySet& set);
   // FidelityAccumulator's results over every view, with the swap changes when there are two
   // subjects or more; `grid` (if given) gets teacher | student | 2 |error| of the first view of
-  // each of the first 8 subjects; `views` (if given) each view's figures (Add's), with its seed,
+  // each of the first 8 subjects; `per_view` (if given) each view's figures (Add's), with its seed,
   // camera index and pose, in subject and camera order.
   nlohmann::json Evaluate(model::HeadRenderer& renderer, std::vector<Image>* grid = nullptr,
-                          std::vector<nlohmann::json>* views = nullptr) const;
+                          std::vector<nlohmann::json>* per_view = nullptr) const;
   int Views() const { return static_cast<int>(set_.seeds.size()) * set_.cameras; }
 
  private:
