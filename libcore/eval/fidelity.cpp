@@ -248,18 +248,13 @@ FidelityEvaluation::FidelityEvaluation(const FidelitySet& set) : set_(set) {
   std::mt19937_64 rng(kCameraSeed);
   const PoseSamplerOptions poses;
   const int res = set_.resolution;
-  for (uint32_t seed : set_.seeds) {
-    std::vector<Camera> cams;
+  for (size_t i = 0; i < set_.seeds.size(); ++i) {
     std::vector<Pose> drawn;
-    for (int k = 0; k < set_.cameras; ++k) {
-      drawn.push_back(SamplePose(poses, rng));
-      cams.push_back(OrbitCamera(drawn.back().yaw_deg, drawn.back().pitch_deg));
-    }
+    for (int k = 0; k < set_.cameras; ++k) drawn.push_back(SamplePose(poses, rng));
     poses_.push_back(drawn);
-    const teacher::ProceduralTeacher teacher(LatentFromSeed(seed));
+    const teacher::ProceduralTeacher teacher(LatentFromSeed(set_.seeds[i]));
     std::vector<teacher::TeacherRender> renders;
-    for (const Camera& cam : cams) renders.push_back(teacher.Render(cam, res, res));
-    cameras_.push_back(cams);
+    for (const Camera& cam : CamerasOf(i)) renders.push_back(teacher.Render(cam, res, res));
     teacher_.push_back(std::move(renders));
   }
   if (set_.baseline_subjects <= 0) return;
@@ -270,15 +265,21 @@ FidelityEvaluation::FidelityEvaluation(const FidelitySet& set) : set_(set) {
     others.push_back(std::make_unique<teacher::ProceduralTeacher>(
         LatentFromSeed(kBaselineSeed + static_cast<uint32_t>(i))));
   }
-  for (const auto& cams : cameras_) {
+  for (size_t i = 0; i < set_.seeds.size(); ++i) {
     std::vector<teacher::TeacherRender> means;
-    for (const Camera& cam : cams) {
+    for (const Camera& cam : CamerasOf(i)) {
       std::vector<teacher::TeacherRender> renders;
       for (const auto& t : others) renders.push_back(t->Render(cam, res, res));
       means.push_back(MeanRender(renders));
     }
     baseline_.push_back(std::move(means));
   }
+}
+
+std::vector<Camera> FidelityEvaluation::CamerasOf(size_t subject) const {
+  std::vector<Camera> cams;
+  for (const Pose& p : poses_[subject]) cams.push_back(OrbitCamera(p.yaw_deg, p.pitch_deg));
+  return cams;
 }
 
 Json FidelityEvaluation::Evaluate(model::HeadRenderer& renderer, std::vector<Image>* grid,
@@ -290,7 +291,7 @@ Json FidelityEvaluation::Evaluate(model::HeadRenderer& renderer, std::vector<Ima
   FidelityAccumulator acc;
   Progress progress("fidelity", subjects);
   for (int64_t i = 0; i < subjects; ++i) {
-    const auto& cams = cameras_[i];
+    const std::vector<Camera> cams = CamerasOf(i);
     const torch::Tensor wf = w_face.narrow(0, i, 1);
     const auto out = renderer.Synthesize(w_hair.narrow(0, i, 1), wf, 1.0);
     const auto views = renderer.RenderViews(out, 0, cams, res, false);

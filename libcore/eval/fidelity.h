@@ -74,9 +74,11 @@ class FidelityEvaluation {
   int Views() const { return static_cast<int>(set_.seeds.size()) * set_.cameras; }
 
  private:
+  // The orbit cameras of a subject's drawn poses.
+  std::vector<Camera> CamerasOf(size_t subject) const;
+
   FidelitySet set_;
-  std::vector<std::vector<Camera>> cameras_;                   // per subject
-  std::vector<std::vector<Pose>> poses_;                       // theirs, for the per-view record
+  std::vector<std::vector<Pose>> poses_;                       // per subject and camera
   std::vector<std::vector<teacher::TeacherRender>> teacher_;   // per subject and camera
   std::vector<std::vector<teacher::TeacherRender>> baseline_;  // likewise (empty without baseline)
 };
