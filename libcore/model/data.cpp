@@ -1,5 +1,6 @@
 #include "model/data.h"
 
+#include <algorithm>
 #include <random>
 
 #include "base/error.h"
@@ -26,6 +27,23 @@ std::vector<int> BatchEntries(uint64_t seed, long step, int batch, int num_entri
   std::uniform_int_distribution<int> pick(0, num_entries - 1);
   std::vector<int> entries(batch);
   for (int& e : entries) e = pick(rng);
+  return entries;
+}
+
+std::vector<int> BatchEntries(uint64_t seed, long step, int batch,
+                              const std::vector<double>& cumulative_weights) {
+  if (cumulative_weights.empty() || !(cumulative_weights.back() > 0.0)) {
+    throw Error("BatchEntries: no positive weights");
+  }
+  std::mt19937_64 rng(SplitMix(seed * 0x100000001B3ull + static_cast<uint64_t>(step)));
+  std::uniform_real_distribution<double> pick(0.0, cumulative_weights.back());
+  std::vector<int> entries(batch);
+  for (int& e : entries) {
+    const auto it =
+        std::upper_bound(cumulative_weights.begin(), cumulative_weights.end(), pick(rng));
+    e = static_cast<int>(std::min<ptrdiff_t>(
+        it - cumulative_weights.begin(), static_cast<ptrdiff_t>(cumulative_weights.size()) - 1));
+  }
   return entries;
 }
 
@@ -98,7 +116,8 @@ void LoadEntry(const io::Dataset& dataset, int index, int resolution, torch::Ten
 
 BatchLoader::BatchLoader(const io::Dataset& dataset, int resolution, int batch, uint64_t seed,
                          long first_step, int threads, int prefetch, int slice_begin,
-                         int slice_count, size_t cache_bytes)
+                         int slice_count, size_t cache_bytes,
+                         std::vector<double> cumulative_weights)
     : dataset_(dataset),
       resolution_(resolution),
       batch_(batch),
@@ -106,10 +125,15 @@ BatchLoader::BatchLoader(const io::Dataset& dataset, int resolution, int batch, 
       slice_begin_(slice_begin),
       slice_count_(slice_count > 0 ? slice_count : batch - slice_begin),
       seed_(seed),
+      cumulative_weights_(std::move(cumulative_weights)),
       next_to_make_(first_step),
       next_to_take_(first_step),
       cache_limit_(cache_bytes) {
   const size_t n = dataset.entries.size();
+  if (!cumulative_weights_.empty() && cumulative_weights_.size() != n) {
+    throw Error("BatchLoader: " + std::to_string(cumulative_weights_.size()) + " weights for " +
+                std::to_string(n) + " entries");
+  }
   cache_rgb_.resize(n);
   cache_mask_.resize(n);
   cache_seg_.resize(n);
@@ -129,7 +153,10 @@ BatchLoader::~BatchLoader() {
 TrainBatch BatchLoader::Assemble(long step) {
   TrainBatch b;
   b.step = step;
-  const auto all = BatchEntries(seed_, step, batch_, static_cast<int>(dataset_.entries.size()));
+  const auto all =
+      cumulative_weights_.empty()
+          ? BatchEntries(seed_, step, batch_, static_cast<int>(dataset_.entries.size()))
+          : BatchEntries(seed_, step, batch_, cumulative_weights_);
   b.entries.assign(all.begin() + slice_begin_, all.begin() + slice_begin_ + slice_count_);
   std::vector<torch::Tensor> rgb, mask, seg, z, labels;
   for (int e : b.entries) {

@@ -35,8 +35,11 @@ void LoadEntry(const io::Dataset& dataset, int index, int resolution, torch::Ten
 torch::Tensor EntryLatent(const io::Dataset& dataset, int index);
 torch::Tensor EntryLabel(const io::Dataset& dataset, int index);
 
-// The dataset entries of step `step` (uniform with replacement).
+// The dataset entries of step `step`, drawn with replacement: uniformly, or in proportion to the
+// weights whose cumulative sums are given (model/sampling.h; one per entry).
 std::vector<int> BatchEntries(uint64_t seed, long step, int batch, int num_entries);
+std::vector<int> BatchEntries(uint64_t seed, long step, int batch,
+                              const std::vector<double>& cumulative_weights);
 
 class BatchLoader {
  public:
@@ -45,9 +48,11 @@ class BatchLoader {
   // RGB and mask as floats, labels as bytes); entries beyond it are decoded again each time they
   // are drawn, so a data set of any size trains in bounded memory.
   // `batch` is the global batch; this loader yields its samples slice_begin .. + slice_count
-  // (a data-parallel process's share; slice_count 0 = the whole batch).
+  // (a data-parallel process's share; slice_count 0 = the whole batch). Entries are drawn
+  // uniformly, or by `cumulative_weights` where it is not empty.
   BatchLoader(const io::Dataset& dataset, int resolution, int batch, uint64_t seed, long first_step,
-              int threads, int prefetch, int slice_begin, int slice_count, size_t cache_bytes);
+              int threads, int prefetch, int slice_begin, int slice_count, size_t cache_bytes,
+              std::vector<double> cumulative_weights = {});
   ~BatchLoader();
   BatchLoader(const BatchLoader&) = delete;
   BatchLoader& operator=(const BatchLoader&) = delete;
@@ -61,6 +66,7 @@ class BatchLoader {
   const io::Dataset& dataset_;
   int resolution_, batch_, prefetch_, slice_begin_, slice_count_;
   uint64_t seed_;
+  std::vector<double> cumulative_weights_;
   std::mutex mutex_;
   std::condition_variable cv_;
   long next_to_make_, next_to_take_;

@@ -75,6 +75,10 @@ void TrainOptions::Check() const {
                   "must be finite and non-negative");
   GH_CHECK_OPTION(face_drop_prob >= 0 && face_drop_prob < 1, "face_drop_prob",
                   "must lie in [0, 1)");
+  GH_CHECK_OPTION(balance_hair_colour >= 0 && balance_hair_colour <= 4, "balance_hair_colour",
+                  "must lie in [0, 4]");
+  GH_CHECK_OPTION(balance_bandwidth >= 0.02 && balance_bandwidth <= 1, "balance_bandwidth",
+                  "must lie in [0.02, 1] (RGB units)");
   for (double l : {lambda_adv, lambda_rgb, lambda_rgb_l2, lambda_region_colour, lambda_mask,
                    lambda_seg, lambda_seg_mesh, lambda_pos, lambda_scale, lambda_uv}) {
     GH_CHECK_OPTION(l >= 0 && l <= 1e6, "lambda_*", "loss weights must lie in [0, 1e6]");
