@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -213,6 +214,9 @@ TEST(TrainOptionsRange, NonFiniteAndAbsurdValuesAreRefused) {
            {"kimg_per_tick", [&](TrainOptions* t) { t->kimg_per_tick = inf; }},
            {"g_lr", [](TrainOptions* t) { t->g_lr = 1e30; }},
            {"face_offset_clamp_mm", [&](TrainOptions* t) { t->face_offset_clamp_mm = inf; }},
+           {"balance_hair_colour", [](TrainOptions* t) { t->balance_hair_colour = -0.5; }},
+           {"balance_hair_colour", [](TrainOptions* t) { t->balance_hair_colour = std::nan(""); }},
+           {"balance_bandwidth", [](TrainOptions* t) { t->balance_bandwidth = 0.001; }},
        }) {
     TrainOptions bad = o;
     set(&bad);
