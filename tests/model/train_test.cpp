@@ -9,6 +9,7 @@
 #include <chrono>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <thread>
 #include <type_traits>
 
@@ -94,6 +95,33 @@ TEST_F(TrainTest, ResumeGivesTheSameStepsAsAnUnbrokenRun) {
   // A run folder with a run in it is not overwritten by accident.
   TrainOptions again = o;
   EXPECT_THROW(Train(again), InputError);
+}
+
+// The hair colour balance's draw is a pure function of the data set, so a resumed balanced run
+// takes the steps of an unbroken one; the run's log says what the balance does.
+TEST_F(TrainTest, BalancedRunResumesAsAnUnbrokenOne) {
+  TrainOptions o = test::TinyTrainOptions(dir_->path() / "two", (dir_->path() / "bal_a").string());
+  o.total_kimg = 0.008;  // 4 steps of 2
+  o.kimg_per_tick = 0.004;
+  o.snapshot_ticks = 1;
+  o.balance_hair_colour = 1.0;
+  Train(o);
+  std::ifstream log(fs::path(o.out) / "log.txt");
+  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("hair colour balance 1.00"), std::string::npos) << text;
+  TrainOptions b = o;
+  b.out = (dir_->path() / "bal_b").string();
+  b.total_kimg = 0.004;
+  Train(b);
+  b.total_kimg = 0.008;
+  b.resume = true;
+  const TrainSummary sb = Train(b);
+  Generator ga = LoadGenerator(FindLatestSnapshot(o.out));
+  Generator gb = LoadGenerator(sb.last_snapshot);
+  auto pa = ga->named_parameters();
+  for (auto& p : gb->named_parameters()) {
+    EXPECT_TRUE(torch::equal(p.value(), pa[p.key()])) << p.key();
+  }
 }
 
 // The learning rates' decay: a pure function of the images seen, so the steps before it are those
