@@ -3,8 +3,9 @@
 // exponent a > 0 each subject is drawn in proportion to density(its hair colour)^-a: the teacher's
 // rare hair colours (grey and auburn, ~6 % of the latents each, and the lightest blond) are
 // thresholds in the tail of one latent dimension each, and the student learns them per sample
-// seen, so they come up more often; the reconstruction terms stay conditional on the latent, so
-// what a latent is drawn as does not shift.
+// seen, so they come up more often (the reconstruction terms stay conditional on the latent).
+// Measured (docs/measurements.md, session 21), it trades the common colours' accuracy for the rare
+// ones' recall: the student draws some neighbours of a rare class in it. No profile sets it.
 #include <array>
 #include <string>
 #include <vector>
