@@ -4,8 +4,8 @@
 // rare hair colours (grey and auburn, ~6 % of the latents each, and the lightest blond) are
 // thresholds in the tail of one latent dimension each, and the student learns them per sample
 // seen, so they come up more often (the reconstruction terms stay conditional on the latent).
-// Measured (docs/measurements.md, session 21), it trades the common colours' accuracy for the rare
-// ones' recall: the student draws some neighbours of a rare class in it. No profile sets it.
+// Measured (docs/measurements.md, session 21): in the cpu profile (0.5) a gain at 20 kimg; in quick
+// a trade of the common colours' accuracy for the rare ones' recall (neighbours drawn auburn).
 #include <array>
 #include <string>
 #include <vector>

@@ -349,6 +349,14 @@ TEST(TrainProfiles, OnlyTheTeacherProfilesDecayTheLearningRates) {
 
 // The teacher profiles weigh the adversarial term at a tenth of the paper's (issue 21: at 1 the
 // camera-conditioned discriminator pulls the colours away from the seed's); the paper keeps 1.
+// Measured a gain at cpu size and a trade at quick size (configs/train/cpu.json).
+TEST(TrainProfiles, OnlyCpuBalancesTheHairColours) {
+  EXPECT_DOUBLE_EQ(ShippedProfile("cpu").get<TrainOptions>().balance_hair_colour, 0.5);
+  for (const char* name : {"quick", "paper"}) {
+    EXPECT_DOUBLE_EQ(ShippedProfile(name).get<TrainOptions>().balance_hair_colour, 0.0) << name;
+  }
+}
+
 TEST(TrainProfiles, OnlyTheTeacherProfilesWeakenTheAdversarialTerm) {
   for (const char* name : {"quick", "cpu"}) {
     EXPECT_DOUBLE_EQ(ShippedProfile(name).get<TrainOptions>().lambda_adv, 0.1) << name;
