@@ -73,25 +73,31 @@ TEST_F(TrainTest, TinyRunOverfitsOneSubject) {
   EXPECT_EQ(g->config().texture_res, 16);
 }
 
+// Trains `unbroken`'s run again into `out` in two halves (the first half, a snapshot, then resumed
+// to the end) and expects the weights of the unbroken run, which has already been trained.
+void ExpectResumedRunMatches(const TrainOptions& unbroken, const std::string& out) {
+  TrainOptions b = unbroken;
+  b.out = out;
+  b.total_kimg = unbroken.total_kimg / 2;
+  Train(b);
+  b.total_kimg = unbroken.total_kimg;
+  b.resume = true;
+  const TrainSummary sb = Train(b);
+  Generator ga = LoadGenerator(FindLatestSnapshot(unbroken.out));
+  Generator gb = LoadGenerator(sb.last_snapshot);
+  auto pa = ga->named_parameters();
+  for (auto& p : gb->named_parameters()) {
+    EXPECT_TRUE(torch::equal(p.value(), pa[p.key()])) << p.key();
+  }
+}
+
 TEST_F(TrainTest, ResumeGivesTheSameStepsAsAnUnbrokenRun) {
   TrainOptions o = test::TinyTrainOptions(dir_->path() / "two", (dir_->path() / "a").string());
   o.total_kimg = 0.012;  // 6 steps of 2, R1 every 2nd step, adversarial on
   o.kimg_per_tick = 0.006;
   o.snapshot_ticks = 1;
   Train(o);
-  TrainOptions b = o;
-  b.out = (dir_->path() / "b").string();
-  b.total_kimg = 0.006;  // 3 steps, snapshot, then resume to 6
-  Train(b);
-  b.total_kimg = 0.012;
-  b.resume = true;
-  const TrainSummary sb = Train(b);
-  Generator ga = LoadGenerator(FindLatestSnapshot(o.out));
-  Generator gb = LoadGenerator(sb.last_snapshot);
-  auto pa = ga->named_parameters();
-  for (auto& p : gb->named_parameters()) {
-    EXPECT_TRUE(torch::equal(p.value(), pa[p.key()])) << p.key();
-  }
+  ExpectResumedRunMatches(o, (dir_->path() / "b").string());  // 3 steps, snapshot, resume to 6
   // A run folder with a run in it is not overwritten by accident.
   TrainOptions again = o;
   EXPECT_THROW(Train(again), InputError);
@@ -109,19 +115,7 @@ TEST_F(TrainTest, BalancedRunResumesAsAnUnbrokenOne) {
   std::ifstream log(fs::path(o.out) / "log.txt");
   const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("hair colour balance 1.00"), std::string::npos) << text;
-  TrainOptions b = o;
-  b.out = (dir_->path() / "bal_b").string();
-  b.total_kimg = 0.004;
-  Train(b);
-  b.total_kimg = 0.008;
-  b.resume = true;
-  const TrainSummary sb = Train(b);
-  Generator ga = LoadGenerator(FindLatestSnapshot(o.out));
-  Generator gb = LoadGenerator(sb.last_snapshot);
-  auto pa = ga->named_parameters();
-  for (auto& p : gb->named_parameters()) {
-    EXPECT_TRUE(torch::equal(p.value(), pa[p.key()])) << p.key();
-  }
+  ExpectResumedRunMatches(o, (dir_->path() / "bal_b").string());
 }
 
 // The learning rates' decay: a pure function of the images seen, so the steps before it are those
