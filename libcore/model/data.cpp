@@ -117,7 +117,7 @@ void LoadEntry(const io::Dataset& dataset, int index, int resolution, torch::Ten
 BatchLoader::BatchLoader(const io::Dataset& dataset, int resolution, int batch, uint64_t seed,
                          long first_step, int threads, int prefetch, int slice_begin,
                          int slice_count, size_t cache_bytes,
-                         std::vector<double> cumulative_weights)
+                         std::vector<double> cumulative_weights, long weighted_until_step)
     : dataset_(dataset),
       resolution_(resolution),
       batch_(batch),
@@ -126,6 +126,7 @@ BatchLoader::BatchLoader(const io::Dataset& dataset, int resolution, int batch, 
       slice_count_(slice_count > 0 ? slice_count : batch - slice_begin),
       seed_(seed),
       cumulative_weights_(std::move(cumulative_weights)),
+      weighted_until_step_(weighted_until_step),
       next_to_make_(first_step),
       next_to_take_(first_step),
       cache_limit_(cache_bytes) {
@@ -153,10 +154,11 @@ BatchLoader::~BatchLoader() {
 TrainBatch BatchLoader::Assemble(long step) {
   TrainBatch b;
   b.step = step;
+  const bool weighted =
+      !cumulative_weights_.empty() && (weighted_until_step_ < 0 || step < weighted_until_step_);
   const auto all =
-      cumulative_weights_.empty()
-          ? BatchEntries(seed_, step, batch_, static_cast<int>(dataset_.entries.size()))
-          : BatchEntries(seed_, step, batch_, cumulative_weights_);
+      weighted ? BatchEntries(seed_, step, batch_, cumulative_weights_)
+               : BatchEntries(seed_, step, batch_, static_cast<int>(dataset_.entries.size()));
   b.entries.assign(all.begin() + slice_begin_, all.begin() + slice_begin_ + slice_count_);
   std::vector<torch::Tensor> rgb, mask, seg, z, labels;
   for (int e : b.entries) {

@@ -49,10 +49,11 @@ class BatchLoader {
   // are drawn, so a data set of any size trains in bounded memory.
   // `batch` is the global batch; this loader yields its samples slice_begin .. + slice_count
   // (a data-parallel process's share; slice_count 0 = the whole batch). Entries are drawn
-  // uniformly, or by `cumulative_weights` where it is not empty.
+  // uniformly, or by `cumulative_weights` where it is not empty, for the steps before
+  // `weighted_until_step` (< 0: all of them) and uniformly from it on.
   BatchLoader(const io::Dataset& dataset, int resolution, int batch, uint64_t seed, long first_step,
               int threads, int prefetch, int slice_begin, int slice_count, size_t cache_bytes,
-              std::vector<double> cumulative_weights = {});
+              std::vector<double> cumulative_weights = {}, long weighted_until_step = -1);
   ~BatchLoader();
   BatchLoader(const BatchLoader&) = delete;
   BatchLoader& operator=(const BatchLoader&) = delete;
@@ -67,6 +68,7 @@ class BatchLoader {
   int resolution_, batch_, prefetch_, slice_begin_, slice_count_;
   uint64_t seed_;
   std::vector<double> cumulative_weights_;
+  long weighted_until_step_;
   std::mutex mutex_;
   std::condition_variable cv_;
   long next_to_make_, next_to_take_;

@@ -95,6 +95,11 @@ double LearningRateFactor(const TrainOptions& o, double kimg) {
   return std::clamp((o.total_kimg - kimg) / o.lr_decay_kimg, 0.0, 1.0);
 }
 
+long BalanceEndStep(const TrainOptions& o) {
+  if (o.balance_hair_colour <= 0 || o.balance_until_kimg < 0) return -1;
+  return static_cast<long>(std::ceil(o.balance_until_kimg * 1000.0 / o.batch - 1e-9));
+}
+
 void SetAdamLearningRate(torch::optim::Adam& optimizer, double lr) {
   for (auto& group : optimizer.param_groups())
     static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);

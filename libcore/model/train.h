@@ -37,6 +37,9 @@ void EmaUpdate(torch::nn::Module& ema, const torch::nn::Module& g, double beta);
 // The factor on G's and D's learning rates at `kimg` images seen: 1, then over the last
 // lr_decay_kimg falling linearly to 0 at total_kimg.
 double LearningRateFactor(const TrainOptions& options, double kimg);
+// The first step that draws uniformly after the hair colour balance (the first whose images begin
+// at or after balance_until_kimg): -1 where the balance lasts the whole run or is off.
+long BalanceEndStep(const TrainOptions& options);
 // Sets the learning rate of every parameter group of an optimiser.
 void SetAdamLearningRate(torch::optim::Adam& optimizer, double lr);
 

@@ -79,6 +79,8 @@ void TrainOptions::Check() const {
                   "must lie in [0, 4]");
   GH_CHECK_OPTION(balance_bandwidth >= 0.02 && balance_bandwidth <= 1, "balance_bandwidth",
                   "must lie in [0.02, 1] (RGB units)");
+  GH_CHECK_OPTION(std::isfinite(balance_until_kimg) && balance_until_kimg <= 1e6,
+                  "balance_until_kimg", "must be finite and at most 1e6 (< 0: the whole run)");
   for (double l : {lambda_adv, lambda_rgb, lambda_rgb_l2, lambda_region_colour, lambda_mask,
                    lambda_seg, lambda_seg_mesh, lambda_pos, lambda_scale, lambda_uv}) {
     GH_CHECK_OPTION(l >= 0 && l <= 1e6, "lambda_*", "loss weights must lie in [0, 1e6]");

@@ -89,16 +89,18 @@ Trainer::Trainer(const TrainOptions& options, const DistributedEnv& env,
       std::max<long>(1, static_cast<long>(std::llround(o_.kimg_per_tick * 1000.0 / o_.batch)));
   ema_nimg_base_ = (o_.ema_kimg < 0 ? o_.batch * 10.0 / 32.0 : o_.ema_kimg) * 1000.0;
   std::vector<double> draw;  // empty: uniform
-  if (o_.balance_hair_colour > 0) {
+  const long balance_end = BalanceEndStep(o_);
+  if (o_.balance_hair_colour > 0 && balance_end != 0) {
     std::string summary;
     draw = HairColourBalanceDraw(dataset_, o_.image_res, o_.balance_hair_colour,
                                  o_.balance_bandwidth, o_.loader_threads, &summary);
+    if (balance_end > 0) summary += "; uniform from step " + std::to_string(balance_end);
     Log(summary);
   }
   loader_ = std::make_unique<BatchLoader>(
       dataset_, o_.image_res, o_.batch, static_cast<uint64_t>(o_.seed), st_.step, o_.loader_threads,
       o_.prefetch_batches, slice_begin_, local_batch_,
-      static_cast<size_t>(o_.data_cache_mb * 1048576.0), std::move(draw));
+      static_cast<size_t>(o_.data_cache_mb * 1048576.0), std::move(draw), balance_end);
   if (resume_) summary_.last_snapshot = latest_;
   OpenLogs();
 }

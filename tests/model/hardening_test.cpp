@@ -217,6 +217,8 @@ TEST(TrainOptionsRange, NonFiniteAndAbsurdValuesAreRefused) {
            {"balance_hair_colour", [](TrainOptions* t) { t->balance_hair_colour = -0.5; }},
            {"balance_hair_colour", [](TrainOptions* t) { t->balance_hair_colour = std::nan(""); }},
            {"balance_bandwidth", [](TrainOptions* t) { t->balance_bandwidth = 0.001; }},
+           {"balance_until_kimg", [](TrainOptions* t) { t->balance_until_kimg = std::nan(""); }},
+           {"balance_until_kimg", [](TrainOptions* t) { t->balance_until_kimg = 1e30; }},
        }) {
     TrainOptions bad = o;
     set(&bad);

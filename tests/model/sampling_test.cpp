@@ -129,6 +129,16 @@ TEST(BatchLoader, DrawsByItsWeights) {
     for (int e : b.entries) EXPECT_TRUE(e == 2 || e == 5);
   }
   EXPECT_THROW(BatchLoader(dataset, 32, 4, 5, 0, 1, 1, 0, 0, 0, CumulativeWeights({1, 2})), Error);
+  // The balance's end: the weights up to that step, the uniform draw from it on (also when the
+  // loader starts after it, as a resumed run's does).
+  for (long first : {0L, 4L}) {
+    BatchLoader ending(dataset, 32, 4, 5, first, 2, 2, 0, 0, size_t{1} << 30, cumulative, 3);
+    for (long step = first; step < first + 6; ++step) {
+      EXPECT_EQ(ending.Next().entries,
+                step < 3 ? BatchEntries(5, step, 4, cumulative) : BatchEntries(5, step, 4, 6))
+          << step;
+    }
+  }
   std::string summary;
   const std::vector<double> draw = HairColourBalanceDraw(dataset, 32, 0.5, 0.05, 1, &summary);
   EXPECT_EQ(draw.size(), dataset.entries.size());

@@ -103,18 +103,21 @@ TEST_F(TrainTest, ResumeGivesTheSameStepsAsAnUnbrokenRun) {
   EXPECT_THROW(Train(again), InputError);
 }
 
-// The hair colour balance's draw is a pure function of the data set, so a resumed balanced run
-// takes the steps of an unbroken one; the run's log says what the balance does.
+// The hair colour balance's draw is a pure function of the data set and the step, so a resumed
+// balanced run takes the steps of an unbroken one, across the balance's end too; the run's log
+// says what the balance does and where it ends.
 TEST_F(TrainTest, BalancedRunResumesAsAnUnbrokenOne) {
   TrainOptions o = test::TinyTrainOptions(dir_->path() / "two", (dir_->path() / "bal_a").string());
-  o.total_kimg = 0.008;  // 4 steps of 2
+  o.total_kimg = 0.008;  // 4 steps of 2: resumed at step 2, uniform from step 3
   o.kimg_per_tick = 0.004;
   o.snapshot_ticks = 1;
   o.balance_hair_colour = 1.0;
+  o.balance_until_kimg = 0.006;
   Train(o);
   std::ifstream log(fs::path(o.out) / "log.txt");
   const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("hair colour balance 1.00"), std::string::npos) << text;
+  EXPECT_NE(text.find("uniform from step 3"), std::string::npos) << text;
   ExpectResumedRunMatches(o, (dir_->path() / "bal_b").string());
 }
 
@@ -344,6 +347,23 @@ TEST(TrainProfiles, OnlyTheTeacherProfilesDecayTheLearningRates) {
 // The teacher profiles weigh the adversarial term at a tenth of the paper's (issue 21: at 1 the
 // camera-conditioned discriminator pulls the colours away from the seed's); the paper keeps 1.
 // Measured a gain at cpu size and a trade at quick size (configs/train/cpu.json).
+// The balance's end: the first step whose images begin at or after balance_until_kimg.
+TEST(TrainSchedule, BalanceEndsAtTheFirstStepPastItsKimg) {
+  TrainOptions o;
+  o.batch = 4;
+  o.balance_hair_colour = 0.5;
+  EXPECT_EQ(BalanceEndStep(o), -1);  // the whole run
+  o.balance_until_kimg = 18;
+  EXPECT_EQ(BalanceEndStep(o), 4500);
+  o.balance_until_kimg = 0.0061;
+  EXPECT_EQ(BalanceEndStep(o), 2);
+  o.balance_until_kimg = 0;
+  EXPECT_EQ(BalanceEndStep(o), 0);  // never balanced
+  o.balance_hair_colour = 0;
+  o.balance_until_kimg = 18;
+  EXPECT_EQ(BalanceEndStep(o), -1);  // no balance to end
+}
+
 TEST(TrainProfiles, OnlyCpuBalancesTheHairColours) {
   EXPECT_DOUBLE_EQ(ShippedProfile("cpu").get<TrainOptions>().balance_hair_colour, 0.5);
   for (const char* name : {"quick", "paper"}) {
