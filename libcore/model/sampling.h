@@ -4,8 +4,11 @@
 // rare hair colours (grey and auburn, ~6 % of the latents each, and the lightest blond) are
 // thresholds in the tail of one latent dimension each, and the student learns them per sample
 // seen, so they come up more often (the reconstruction terms stay conditional on the latent).
-// Measured (docs/measurements.md, session 21): in the cpu profile (0.5) a gain at 20 kimg; in quick
-// a trade of the common colours' accuracy for the rare ones' recall (neighbours drawn auburn).
+// Near a threshold the student learns the draw-weighted mean colour, so a rare class drawn more
+// often also spreads into its neighbours; the trainer can end the balance (balance_until_kimg) and
+// draw uniformly at the decayed learning rates, which moves the boundaries back. Measured
+// (docs/measurements.md, sessions 21-22): in the cpu profile (0.5 until 18 of 20 kimg) a gain; in
+// quick a trade of the face and the segmentation for the hair.
 #include <array>
 #include <string>
 #include <vector>

@@ -366,6 +366,7 @@ TEST(TrainSchedule, BalanceEndsAtTheFirstStepPastItsKimg) {
 
 TEST(TrainProfiles, OnlyCpuBalancesTheHairColours) {
   EXPECT_DOUBLE_EQ(ShippedProfile("cpu").get<TrainOptions>().balance_hair_colour, 0.5);
+  EXPECT_DOUBLE_EQ(ShippedProfile("cpu").get<TrainOptions>().balance_until_kimg, 18.0);
   for (const char* name : {"quick", "paper"}) {
     EXPECT_DOUBLE_EQ(ShippedProfile(name).get<TrainOptions>().balance_hair_colour, 0.0) << name;
   }
