@@ -344,9 +344,6 @@ TEST(TrainProfiles, OnlyTheTeacherProfilesDecayTheLearningRates) {
   EXPECT_EQ(ShippedProfile("paper").get<TrainOptions>().lr_decay_kimg, 0.0);
 }
 
-// The teacher profiles weigh the adversarial term at a tenth of the paper's (issue 21: at 1 the
-// camera-conditioned discriminator pulls the colours away from the seed's); the paper keeps 1.
-// Measured a gain at cpu size and a trade at quick size (configs/train/cpu.json).
 // The balance's end: the first step whose images begin at or after balance_until_kimg.
 TEST(TrainSchedule, BalanceEndsAtTheFirstStepPastItsKimg) {
   TrainOptions o;
@@ -364,6 +361,8 @@ TEST(TrainSchedule, BalanceEndsAtTheFirstStepPastItsKimg) {
   EXPECT_EQ(BalanceEndStep(o), -1);  // no balance to end
 }
 
+// Only cpu balances the hair colours, and ends the balance before the run's end: measured a gain
+// at cpu size and a trade at quick size (configs/train/cpu.json).
 TEST(TrainProfiles, OnlyCpuBalancesTheHairColours) {
   EXPECT_DOUBLE_EQ(ShippedProfile("cpu").get<TrainOptions>().balance_hair_colour, 0.5);
   EXPECT_DOUBLE_EQ(ShippedProfile("cpu").get<TrainOptions>().balance_until_kimg, 18.0);
@@ -372,6 +371,8 @@ TEST(TrainProfiles, OnlyCpuBalancesTheHairColours) {
   }
 }
 
+// The teacher profiles weigh the adversarial term at a tenth of the paper's (issue 21: at 1 the
+// camera-conditioned discriminator pulls the colours away from the seed's); the paper keeps 1.
 TEST(TrainProfiles, OnlyTheTeacherProfilesWeakenTheAdversarialTerm) {
   for (const char* name : {"quick", "cpu"}) {
     EXPECT_DOUBLE_EQ(ShippedProfile(name).get<TrainOptions>().lambda_adv, 0.1) << name;
