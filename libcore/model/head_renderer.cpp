@@ -169,6 +169,25 @@ model::GeneratorOutput HeadRenderer::Synthesize(const torch::Tensor& w_hair,
   return generator_->Synthesize(w_hair, w_face, control);
 }
 
+LabelImage SegFromWeights(const torch::Tensor& weights, const torch::Tensor& alpha) {
+  if (weights.dim() != 3 || weights.size(0) != 3 || alpha.dim() != 2 ||
+      alpha.size(0) != weights.size(1) || alpha.size(1) != weights.size(2))
+    throw Error("SegFromWeights: weights must be [3, H, W] and alpha [H, W]");
+  // A covered pixel takes the larger of its face and hair weights, as the teacher labels a
+  // covered pixel by the majority of its face and hair rays: where the background's 1 - alpha
+  // outweighs both, the pixel is still face or hair by their own weights.
+  const torch::Tensor label =
+      (weights.index({Slice(1, 3)}).argmax(0) + 1).to(torch::kUInt8).contiguous();
+  const torch::Tensor covered = alpha.contiguous();
+  const int height = static_cast<int>(alpha.size(0)), width = static_cast<int>(alpha.size(1));
+  LabelImage seg(width, height);
+  auto la = label.accessor<uint8_t, 2>();
+  auto aa = covered.accessor<float, 2>();
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) seg.at(y, x) = aa[y][x] > 0.5f ? la[y][x] : 0;
+  return seg;
+}
+
 std::vector<HeadView> HeadRenderer::RenderViews(const model::GeneratorOutput& out, int index,
                                                 const std::vector<Camera>& cameras, int resolution,
                                                 bool with_normals) {
@@ -208,19 +227,15 @@ std::vector<HeadView> HeadRenderer::RenderViews(const model::GeneratorOutput& ou
     HeadView& v = views[i];
     v.rgb = TensorToImage(feat[i].index({Slice(0, 3)}));
     v.alpha = TensorToImage(alpha[i].unsqueeze(0));
-    const torch::Tensor seg_argmax = feat[i].index({Slice(3, 6)}).argmax(0).to(torch::kUInt8);
-    v.seg = LabelImage(resolution, resolution);
+    v.seg = SegFromWeights(feat[i].index({Slice(3, 6)}), alpha[i]);
     v.depth = Image(resolution, resolution, 1, 0.0f);
-    auto sa = seg_argmax.accessor<uint8_t, 2>();
     const torch::Tensor alpha_i = alpha[i].contiguous(), depth_i = depth[i].contiguous();
     auto aa = alpha_i.accessor<float, 2>();
     auto da = depth_i.accessor<float, 2>();
     for (int y = 0; y < resolution; ++y)
       for (int x = 0; x < resolution; ++x) {
-        const bool fg = aa[y][x] > 0.5f;
-        v.seg.at(y, x) = fg ? std::max<uint8_t>(sa[y][x], 1) : 0;
-        if (fg)
-          v.depth.at(y, x, 0) = da[y][x];  // the renderer's depth is already normalised by alpha
+        // The renderer's depth is already normalised by alpha.
+        if (aa[y][x] > 0.5f) v.depth.at(y, x, 0) = da[y][x];
       }
     if (with_normals) {
       // Hair mesh normals in camera space, the face mesh as a grey occluder.

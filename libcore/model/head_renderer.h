@@ -18,13 +18,18 @@ namespace gh::model {
 
 // Everything one view of one head gives.
 struct HeadView {
-  Image rgb;       // 3 channels, white background
-  Image alpha;     // 1 channel, accumulated opacity
-  LabelImage seg;  // 0 background / 1 face / 2 hair (argmax of the rendered one-hot, alpha > 0.5)
-  Image depth;     // 1 channel, expected camera z (world units) where alpha > 0.5, else 0
+  Image rgb;           // 3 channels, white background
+  Image alpha;         // 1 channel, accumulated opacity
+  LabelImage seg;      // alpha > 0.5: 1 face / 2 hair, the larger weight; else 0 background
+  Image depth;         // 1 channel, expected camera z (world units) where alpha > 0.5, else 0
   Image hair_normals;  // 3 channels, camera-space normals of the hair mesh (face mesh grey,
                        // occluding)
 };
+
+// The segmentation of a render: weights [3, H, W] (background, face, hair, as splatted one-hot
+// features) and alpha [H, W], float32 on the CPU. Background where alpha <= 0.5, else the label
+// of the larger of the face and hair weights.
+LabelImage SegFromWeights(const torch::Tensor& weights, const torch::Tensor& alpha);
 
 // Visualisations of a view for contact sheets.
 Image DepthToImage(const Image& depth);  // near bright, far dark, background white
