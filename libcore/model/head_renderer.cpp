@@ -229,14 +229,13 @@ std::vector<HeadView> HeadRenderer::RenderViews(const model::GeneratorOutput& ou
     v.alpha = TensorToImage(alpha[i].unsqueeze(0));
     v.seg = SegFromWeights(feat[i].index({Slice(3, 6)}), alpha[i]);
     v.depth = Image(resolution, resolution, 1, 0.0f);
-    const torch::Tensor alpha_i = alpha[i].contiguous(), depth_i = depth[i].contiguous();
-    auto aa = alpha_i.accessor<float, 2>();
+    const torch::Tensor depth_i = depth[i].contiguous();
     auto da = depth_i.accessor<float, 2>();
+    // Depth where the segmentation says covered; the renderer's depth is already normalised by
+    // alpha.
     for (int y = 0; y < resolution; ++y)
-      for (int x = 0; x < resolution; ++x) {
-        // The renderer's depth is already normalised by alpha.
-        if (aa[y][x] > 0.5f) v.depth.at(y, x, 0) = da[y][x];
-      }
+      for (int x = 0; x < resolution; ++x)
+        if (v.seg.at(y, x) != 0) v.depth.at(y, x, 0) = da[y][x];
     if (with_normals) {
       // Hair mesh normals in camera space, the face mesh as a grey occluder.
       TriMesh both;
