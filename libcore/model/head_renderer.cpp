@@ -178,11 +178,11 @@ LabelImage SegFromWeights(const torch::Tensor& weights, const torch::Tensor& alp
   // outweighs both, the pixel is still face or hair by their own weights.
   const torch::Tensor label =
       (weights.index({Slice(1, 3)}).argmax(0) + 1).to(torch::kUInt8).contiguous();
-  const torch::Tensor covered = alpha.contiguous();
+  const torch::Tensor alpha_c = alpha.contiguous();
   const int height = static_cast<int>(alpha.size(0)), width = static_cast<int>(alpha.size(1));
   LabelImage seg(width, height);
   auto la = label.accessor<uint8_t, 2>();
-  auto aa = covered.accessor<float, 2>();
+  auto aa = alpha_c.accessor<float, 2>();
   for (int y = 0; y < height; ++y)
     for (int x = 0; x < width; ++x) seg.at(y, x) = aa[y][x] > 0.5f ? la[y][x] : 0;
   return seg;
